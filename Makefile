@@ -25,7 +25,11 @@ else
 DATA_DIR    ?= data
 SIM_MINUTES ?= 60
 endif
+ifeq ($(PROFILE),fast)
+RESULTS_DIR ?= results
+else
 RESULTS_DIR ?= results/$(PROFILE)
+endif
 CITYSIM_DIR ?=
 SURROGATE   := $(DATA_DIR)/surrogate
 
