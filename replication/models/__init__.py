@@ -1,0 +1,41 @@
+"""TMMOE, the LSTM baseline and the uncertainty-weighted loss (paper, METHOD).
+
+    model = build_tmmoe((60, F))            # or build_lstm((60, F))
+    trainer = make_trainer(model)           # eq. 16, Adam (Algorithm 1)
+    trainer.fit(X, {"intent": y_intent, "lon": y_lon, "lat": y_lat}, batch_size=256)
+    model.predict(X)                        # {"intent", "lon", "lat"}
+    model.save("tmmoe.keras"); keras.saving.load_model("tmmoe.keras")
+
+Importing this package registers every custom layer (and keras-tcn's ``TCN``)
+for ``keras.saving.load_model``.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import tcn  # noqa: F401  (registers keras-tcn's TCN for deserialization)
+
+from replication.models.experts import RECURRENCES, StackExperts, expert_block
+from replication.models.gates import gate_block
+from replication.models.heads import TASKS, task_heads
+from replication.models.loss import UncertaintyLoss
+from replication.models.lstm import LSTMBaseline, build_lstm
+from replication.models.mixing import ExpertMixture
+from replication.models.tmmoe import TMMOE, build_tmmoe, tcn_dilations, tcn_receptive_field
+from replication.models.trainer import HISTORY_KEYS, UncertaintyTrainer, make_trainer
+
+try:  # the fused recurrence registers FusedLSTM when it is present
+    importlib.import_module("replication.models.fused")
+except ModuleNotFoundError as _exc:
+    if _exc.name != "replication.models.fused":
+        raise
+
+__all__ = [
+    "build_tmmoe", "build_lstm", "make_trainer",
+    "TMMOE", "LSTMBaseline", "UncertaintyTrainer", "UncertaintyLoss",
+    "ExpertMixture", "StackExperts",
+    "expert_block", "gate_block", "task_heads",
+    "tcn_dilations", "tcn_receptive_field",
+    "TASKS", "RECURRENCES", "HISTORY_KEYS",
+]
