@@ -1,0 +1,179 @@
+"""Lane-change events and the selection of vehicles (paper, Driving Intention Labeling, Fig. 9).
+
+For each car (10 Hz road-frame steps, lanes counted from the right edge):
+
+* **Lane changes** are changes of the lane that contains the car's centre.
+  A car whose centre stays in one lane is a lane keeper (LK); a car with
+  exactly one change, to an adjacent lane, is a lane changer: LCL when the new
+  lane is to the left (lane index + 1), LCR when to the right. Cars with more
+  changes, or whose centre leaves the carriageway, are not selected.
+* **LCE** (execution) "is defined as the period when the vehicle's front
+  bounding box points touch the target lane boundary until the vehicle's rear
+  bounding box points enter the target lane": it starts at the first step of
+  the uninterrupted run, ending at the centre's crossing, during which a front
+  corner (1 front-right or 4 front-left) is on or beyond the boundary, and it
+  ends at the first step from the crossing on at which both rear corners
+  (2, 3) are beyond it. A change whose run begins at the car's first step (it
+  entered the image mid-change) or whose end is never observed is censored and
+  not selected.
+* **LCD** (decision) starts at the *last* rising crossing, before the LCE
+  start, of a lateral-velocity threshold towards the target side, and ends at
+  the LCE start. ``lcd_rule="literature"`` (default; paper refs 48, 49): lateral
+  velocity in the lane frame beyond 0.1 m/s towards the target
+  (``v_lat > 0.1`` for left, ``v_lat < -0.1`` for right). ``lcd_rule="paper"``:
+  the paper's image-frame rule, ``v_y > 0.3 m/s`` for a right change and
+  ``v_y < 0`` for a left one, with ``v_y`` the velocity along the image axis
+  closest to lateral, positive to the driver's right. Without any crossing
+  before the LCE, the LCD lasts 0 s.
+
+All times are seconds on the recording's clock (``frameNum / 30``) of the 10 Hz step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from replication import config
+from replication.errors import InputError
+
+LCD_RULES = ("literature", "paper")
+LITERATURE_THRESHOLD = 0.1                    # m/s, refs 48, 49
+PAPER_RIGHT_THRESHOLD, PAPER_LEFT_THRESHOLD = 0.3, 0.0   # m/s, image-frame v_y
+
+EVENT_COLUMNS = ("recording", "carId", "direction", "intention", "from_lane", "to_lane",
+                 "lcd_start_s", "lce_start_s", "lce_end_s")
+
+
+def _last_rising_run_start(cond: np.ndarray, end: int) -> int:
+    """Index of the last ``i < end`` with ``cond[i]`` and not ``cond[i-1]``; ``end`` if none."""
+    c = cond[:end]
+    if not c.any():
+        return end
+    rising = c.copy()
+    rising[1:] &= ~c[:-1]
+    return int(np.flatnonzero(rising)[-1])
+
+
+def lane_change_times(t: np.ndarray, lane: np.ndarray, d_bb: np.ndarray, lane_width: float,
+                      v_lat: np.ndarray, v_img_right: np.ndarray,
+                      lcd_rule: str = "literature") -> dict:
+    """Classify one car and time its lane change.
+
+    Args:
+        t: (T,) step times (s). lane: (T,) centre lane index (0 = rightmost).
+        d_bb: (T, 4) lateral positions (from the right edge) of corners 1..4.
+        lane_width: m. v_lat: (T,) lane-frame lateral velocity (+ left).
+        v_img_right: (T,) image-frame lateral velocity (+ right).
+        lcd_rule: ``"literature"`` or ``"paper"``.
+
+    Returns:
+        dict with ``kind`` in {"LK", "LCL", "LCR", "multiple", "censored"},
+        ``from_lane``, ``to_lane`` (0-based) and, for LCL/LCR, the indices
+        ``i_lcd, i_lce, i_end`` and times ``lcd_start_s, lce_start_s, lce_end_s``.
+    """
+    change = np.flatnonzero(lane[1:] != lane[:-1]) + 1
+    out = {"kind": "LK", "from_lane": int(lane[0]), "to_lane": int(lane[-1])}
+    if len(change) == 0:
+        return out
+    if len(change) > 1 or abs(int(lane[-1]) - int(lane[0])) != 1:
+        out["kind"] = "multiple"
+        return out
+    i_cross = int(change[0])
+    side = 1.0 if lane[-1] > lane[0] else -1.0           # +1 left, -1 right
+    boundary = max(int(lane[0]), int(lane[-1])) * lane_width
+    beyond = side * (d_bb - boundary)                      # >= 0: corner on the target side
+    front_in = np.maximum(beyond[:, 0], beyond[:, 3]) >= 0
+    rear_in = np.minimum(beyond[:, 1], beyond[:, 2]) >= 0
+    i_lce = i_cross
+    while i_lce > 0 and front_in[i_lce - 1]:
+        i_lce -= 1
+    after = np.flatnonzero(rear_in[i_cross:])
+    if i_lce == 0 or not front_in[i_cross] or len(after) == 0:
+        out["kind"] = "censored"
+        return out
+    i_end = i_cross + int(after[0])
+    if lcd_rule == "literature":
+        cond = side * v_lat > LITERATURE_THRESHOLD
+    elif lcd_rule == "paper":
+        cond = v_img_right > PAPER_RIGHT_THRESHOLD if side < 0 else v_img_right < PAPER_LEFT_THRESHOLD
+    else:
+        raise InputError(f"unknown LCD rule '{lcd_rule}'", column="--lcd-rule",
+                         hint=f"use one of {', '.join(LCD_RULES)}")
+    i_lcd = _last_rising_run_start(cond, i_lce)
+    out.update(kind="LCL" if side > 0 else "LCR", i_lcd=i_lcd, i_lce=i_lce, i_end=i_end,
+               lcd_start_s=float(t[i_lcd]), lce_start_s=float(t[i_lce]), lce_end_s=float(t[i_end]))
+    return out
+
+
+def detect_lane_changes(steps: pd.DataFrame, lcd_rule: str = "literature") -> pd.DataFrame:
+    """One row per car: its kind, lanes and event times (see :func:`lane_change_times`).
+
+    Args:
+        steps: road-frame steps (:func:`.roadframe.to_road_frame`), sorted by car and frame.
+
+    Returns:
+        DataFrame ``recording, car_id, direction, kind, from_lane, to_lane,
+        lcd_start_s, lce_start_s, lce_end_s, t_first, t_last, off_road``.
+    """
+    if lcd_rule not in LCD_RULES:
+        raise InputError(f"unknown LCD rule '{lcd_rule}'", column="--lcd-rule",
+                         hint=f"use one of {', '.join(LCD_RULES)}")
+    rows = []
+    d_bb_all = steps[["d_bb1", "d_bb2", "d_bb3", "d_bb4"]].to_numpy(float)
+    t_all = steps["t"].to_numpy(float)
+    lane_all = steps["lane"].to_numpy(np.int64)
+    n_lanes_all = steps["n_lanes"].to_numpy(np.int64)
+    vlat_all = steps["v_lat"].to_numpy(float)
+    vimg_all = steps["v_img_right"].to_numpy(float)
+    width = float(steps["lane_width"].iloc[0]) if "lane_width" in steps else config.LANE_WIDTH_M
+    groups = steps.groupby(["recording", "car_id"], sort=False).indices
+    for (rec, car_id), idx in groups.items():
+        lo, hi = int(idx[0]), int(idx[-1]) + 1
+        lane = lane_all[lo:hi]
+        off_road = bool((lane < 0).any() or (lane >= n_lanes_all[lo]).any())
+        row = {"recording": rec, "car_id": int(car_id), "direction": steps["direction"].iat[lo],
+               "t_first": t_all[lo], "t_last": t_all[hi - 1], "off_road": off_road}
+        if off_road:
+            row.update(kind="off_road", from_lane=int(lane[0]), to_lane=int(lane[-1]))
+        else:
+            res = lane_change_times(t_all[lo:hi], lane, d_bb_all[lo:hi], width,
+                                    vlat_all[lo:hi], vimg_all[lo:hi], lcd_rule)
+            row.update({k: v for k, v in res.items() if not k.startswith("i_")})
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    for col in ("lcd_start_s", "lce_start_s", "lce_end_s"):
+        if col not in out:
+            out[col] = np.nan
+    return out
+
+
+def select_vehicles(candidates: pd.DataFrame, n_lane_keepers: int = config.PAPER["lane_keepers_sampled"]
+                    ) -> pd.DataFrame:
+    """All lane changers plus ``n_lane_keepers`` lane keepers drawn at random (seeded).
+
+    The draw uses ``config.rng("processing", "lane_keepers")`` over the lane
+    keepers sorted by ``recording, car_id``, so it depends only on the seed and
+    the data. With fewer keepers than asked for, all are taken.
+
+    Returns:
+        ``events.csv`` rows (:data:`EVENT_COLUMNS`): lanes are 1-based from the
+        right edge in the driving direction; times are empty for LK.
+    """
+    changers = candidates[candidates["kind"].isin(["LCL", "LCR"])]
+    keepers = candidates[candidates["kind"] == "LK"].sort_values(["recording", "car_id"])
+    take = min(int(n_lane_keepers), len(keepers))
+    drawn = config.rng("processing", "lane_keepers").choice(len(keepers), size=take, replace=False)
+    chosen = pd.concat([changers, keepers.iloc[np.sort(drawn)]])
+    chosen = chosen.sort_values(["recording", "car_id"]).reset_index(drop=True)
+    events = pd.DataFrame({
+        "recording": chosen["recording"].astype(str),
+        "carId": chosen["car_id"].astype(np.int64),
+        "direction": chosen["direction"].astype(str),
+        "intention": chosen["kind"].astype(str),
+        "from_lane": chosen["from_lane"].astype(np.int64) + 1,
+        "to_lane": chosen["to_lane"].astype(np.int64) + 1,
+    })
+    for col in ("lcd_start_s", "lce_start_s", "lce_end_s"):
+        events[col] = chosen[col].astype(float).round(4).to_numpy()
+    return events

@@ -1,0 +1,168 @@
+"""``tmmoe data``: the paper's processing chain from trajectory files to samples.
+
+    tmmoe data --source DIR --data-dir DIR [--stride STEPS] [--lcd-rule literature|paper]
+               [--lane-keepers 400] [--durations 3 6 9]
+
+``DIR`` holds CitySim trajectory CSVs and ``lane_markings.csv`` (real data or
+the surrogate). Steps: lane reconstruction (:mod:`.lanes`), smoothing
+(:mod:`.smoothing`), road frame (:mod:`.roadframe`), lane-change events and
+vehicle selection (:mod:`.events`), neighbours and features
+(:mod:`.neighbours`, :mod:`.features`), windows (:mod:`.samples`) and the data
+report (:mod:`.report`). Outputs in ``DATA_DIR``: ``events.csv``,
+``samples_{D}s.npz`` and ``data_report.{md,json}``, all written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from replication import config
+from replication.errors import InputError
+
+DEFAULT_STRIDE = 5   # steps (0.5 s) between window ends; see docs/deviations.md
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--source", type=Path, default=config.DATA_DIR / "surrogate",
+                        help="directory of CitySim trajectory CSVs and lane_markings.csv")
+    parser.add_argument("--data-dir", type=Path, default=config.DATA_DIR,
+                        help="where events.csv, samples_*.npz and the report go")
+    parser.add_argument("--stride", type=int, default=DEFAULT_STRIDE,
+                        help=f"10 Hz steps between window ends (default {DEFAULT_STRIDE} = 0.5 s)")
+    parser.add_argument("--lcd-rule", choices=("literature", "paper"), default="literature",
+                        help="LCD start: |v_lat| > 0.1 m/s (literature, default) or the paper's image-frame rule")
+    parser.add_argument("--lane-keepers", type=int, default=config.PAPER["lane_keepers_sampled"],
+                        help="lane keepers drawn at random (seeded; default 400)")
+    parser.add_argument("--durations", type=int, nargs="+", default=list(config.INPUT_LENGTHS_S),
+                        help="input lengths D in seconds (default 3 6 9)")
+
+
+@dataclass
+class ChainResult:
+    """Everything the chain produced, for the command and for tests."""
+
+    road: object                   # lanes.Road
+    steps: object                  # DataFrame: road-frame 10 Hz steps of all vehicles
+    candidates: object             # DataFrame: per-car kinds and event times
+    events: object                 # DataFrame: events.csv
+    rows: object                   # DataFrame: steps of the selected vehicles
+    features: object               # ndarray (len(rows), F)
+    feature_names: list[str]
+    feature_groups: list[str]
+    samples: dict = field(default_factory=dict)   # D -> arrays of one sample file
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.INPUT_LENGTHS_S,
+              stride: int = DEFAULT_STRIDE, lcd_rule: str = "literature",
+              lane_keepers: int = config.PAPER["lane_keepers_sampled"], progress: bool = False,
+              markings_path: str = "lane_markings.csv") -> ChainResult:
+    """The whole chain in memory (no files).
+
+    Args:
+        tracks: reader output (docs/design.md).
+        markings: ``line_id, x, y`` (m).
+        durations: input lengths D (s). stride: steps between window ends.
+        lcd_rule: ``"literature"`` or ``"paper"``. lane_keepers: LK vehicles drawn.
+        progress: show tqdm bars.
+    """
+    import numpy as np
+    import pandas as pd
+    from tqdm import tqdm
+
+    from replication.processing import events as ev
+    from replication.processing import features as ft
+    from replication.processing import lanes, neighbours, roadframe, samples, smoothing
+
+    timings: dict[str, float] = {}
+    bar = tqdm(total=6 + len(durations), desc="processing", unit="step", disable=not progress)
+
+    def tick(name, start):
+        timings[name] = time.perf_counter() - start
+        bar.set_postfix_str(name)
+        bar.update(1)
+        return time.perf_counter()
+
+    t0 = time.perf_counter()
+    road = lanes.reconstruct_lanes(markings, tracks, source=markings_path)
+    t0 = tick("lanes", t0)
+    steps = smoothing.smooth_and_downsample(tracks)
+    t0 = tick("smoothing", t0)
+    steps = roadframe.to_road_frame(steps, road)
+    t0 = tick("road frame", t0)
+    candidates = ev.detect_lane_changes(steps, lcd_rule)
+    events = ev.select_vehicles(candidates, lane_keepers)
+    t0 = tick("events", t0)
+    chosen = pd.MultiIndex.from_frame(events[["recording", "carId"]].rename(columns={"carId": "car_id"}))
+    key = pd.MultiIndex.from_frame(steps[["recording", "car_id"]])
+    targets = np.flatnonzero(key.isin(chosen))
+    nb = neighbours.find_neighbours(steps, targets)
+    t0 = tick("neighbours", t0)
+    feats = ft.build_features(steps, targets, nb)
+    names, groups = ft.feature_names()
+    rows = steps.iloc[targets].reset_index(drop=True)
+    t0 = tick("features", t0)
+    result = ChainResult(road, steps, candidates, events, rows, feats, names, groups, timings=timings)
+    for d in durations:
+        result.samples[int(d)] = samples.build_samples(rows, feats, events, int(d), stride)
+        t0 = tick(f"samples {d}s", t0)
+    bar.close()
+    return result
+
+
+def _check_args(args) -> None:
+    if args.stride < 1:
+        raise InputError(f"stride {args.stride} must be at least 1", column="--stride")
+    if args.lane_keepers < 0:
+        raise InputError(f"--lane-keepers {args.lane_keepers} must not be negative", column="--lane-keepers")
+    bad = [d for d in args.durations if d < 1]
+    if bad:
+        raise InputError(f"input length {bad[0]} s must be a positive number of seconds", column="--durations")
+    source = Path(args.source)
+    if not source.is_dir():
+        raise InputError("source directory does not exist", path=source,
+                         hint="run `tmmoe simulate --out DIR` or pass --source with CitySim files")
+    if not (source / "lane_markings.csv").is_file():
+        raise InputError("lane_markings.csv is missing", path=source,
+                         hint="put the site's lane markings (lineId,x_ft,y_ft) beside the trajectory files")
+
+
+def command(args) -> int:
+    from replication.data import citysim
+    from replication.data import lanes as lane_input
+    from replication.processing import report, samples
+
+    _check_args(args)
+    source, data_dir = Path(args.source), Path(args.data_dir)
+    wall = time.perf_counter()
+    t0 = time.perf_counter()
+    paths = citysim.find_trajectory_files(source)
+    tracks = citysim.read_trajectories(paths)
+    markings = lane_input.read_lane_markings(source / "lane_markings.csv")
+    read_s = time.perf_counter() - t0
+    result = run_chain(tracks, markings, durations=args.durations, stride=args.stride,
+                       lcd_rule=args.lcd_rule, lane_keepers=args.lane_keepers, progress=True,
+                       markings_path=str(source / "lane_markings.csv"))
+    t0 = time.perf_counter()
+    from replication import io
+    io.write_csv(data_dir / "events.csv", result.events)
+    counts = {}
+    for d, arrays in result.samples.items():
+        path = samples.write_samples(data_dir / f"samples_{d}s.npz", arrays, result.feature_names,
+                                     result.feature_groups)
+        y = arrays["y_intent"]
+        counts[d] = {"N": int(len(y)), **{c: int((y == i).sum()) for c, i in config.INTENT_INDEX.items()},
+                     "bytes": path.stat().st_size}
+    timings = {"read": read_s, **result.timings, "write": time.perf_counter() - t0}
+    timings["total"] = time.perf_counter() - wall
+    settings = {"source": str(source), "stride": args.stride, "lcd_rule": args.lcd_rule,
+                "lane_keepers": args.lane_keepers, "durations": " ".join(map(str, args.durations)),
+                "seed": config.SEED, "features": len(result.feature_names)}
+    stats = report.processing_stats(result.candidates, result.events, counts, result.road, settings,
+                                    timings, tracks.groupby(["recording", "car_id"]).ngroups)
+    raw_stats, raw_text = report.raw_section(tracks, result.road.segment_length)
+    print(report.write_report(data_dir, stats, raw_stats, raw_text))
+    return 0

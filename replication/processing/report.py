@@ -1,0 +1,128 @@
+"""The data report: what the processing chain kept, beside the paper's numbers.
+
+Written as ``DATA_DIR/data_report.json`` (machine-readable) and
+``DATA_DIR/data_report.md`` (the same figures as tables) and printed by
+``tmmoe data``. When ``replication.data.report`` is available, its raw-data
+section (vehicles, travel times, speeds of the source) is merged in.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from replication import config, io
+
+
+def _mean_sd(values) -> dict:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return {"n": 0, "mean": None, "sd": None}
+    return {"n": int(len(v)), "mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0}
+
+
+def processing_stats(candidates: pd.DataFrame, events: pd.DataFrame,
+                     sample_counts: dict[int, dict[str, int]], road, settings: dict,
+                     timings: dict[str, float], n_raw_vehicles: int) -> dict:
+    """Figures of the processed data (see module docstring).
+
+    Args:
+        candidates: per-car table of :func:`.events.detect_lane_changes`.
+        events: the selected vehicles (``events.csv``).
+        sample_counts: ``{D: {"LK": n, "LCL": n, "LCR": n, "N": n, "bytes": size}}``.
+        road: the reconstructed :class:`.lanes.Road`.
+        settings: the command's options.
+        timings: wall time (s) per step.
+        n_raw_vehicles: vehicles in the trajectory files.
+    """
+    kinds = candidates["kind"].value_counts().to_dict()
+    lc = events[events["intention"] != "LK"]
+    return {
+        "settings": settings,
+        "carriageways": {name: {"lanes": c.n_lanes, "lines": list(c.line_ids), "length_m": round(c.length, 1)}
+                         for name, c in road.carriageways.items()},
+        "vehicles": {
+            "in_files": int(n_raw_vehicles),
+            "on_carriageways": int(len(candidates)),
+            "by_kind": {k: int(v) for k, v in sorted(kinds.items())},
+            "selected": int(len(events)),
+            "lane_changers": int(len(lc)),
+            "lcl": int((events["intention"] == "LCL").sum()),
+            "lcr": int((events["intention"] == "LCR").sum()),
+            "lane_keepers_sampled": int((events["intention"] == "LK").sum()),
+        },
+        "durations_s": {
+            "lcd": _mean_sd(lc["lce_start_s"] - lc["lcd_start_s"]),
+            "lce": _mean_sd(lc["lce_end_s"] - lc["lce_start_s"]),
+            "travel_time": _mean_sd(candidates["t_last"] - candidates["t_first"]),
+        },
+        "samples": {str(d): c for d, c in sample_counts.items()},
+        "timings_s": {k: round(v, 2) for k, v in timings.items()},
+        "paper": {k: config.PAPER[k] for k in ("vehicles_60min", "selected_vehicles", "lane_changers", "lcl",
+                                                "lcr", "lane_keepers_sampled", "mean_lcd_s", "mean_lce_s",
+                                                "mean_travel_time_s")},
+    }
+
+
+def _fmt(x, digits=2) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, float):
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+def format_report(stats: dict, raw_text: str | None = None) -> str:
+    """Markdown text of the report."""
+    v, d, p = stats["vehicles"], stats["durations_s"], stats["paper"]
+    lines = ["# Data report", ""]
+    if raw_text:
+        lines += [raw_text.rstrip(), ""]
+    lines += ["## Processing", "",
+              "Settings: " + ", ".join(f"{k}={_fmt(val)}" for k, val in sorted(stats["settings"].items())), "",
+              "Carriageways: " + "; ".join(f"{n} ({c['lanes']} lanes, lines {', '.join(c['lines'])}, "
+                                           f"{c['length_m']} m)" for n, c in stats["carriageways"].items()), "",
+              "| quantity | this data | paper |", "|---|---|---|",
+              f"| vehicles in the trajectory files | {v['in_files']} | {p['vehicles_60min']} (60 min) |",
+              f"| vehicles on a carriageway | {v['on_carriageways']} | |",
+              "| by kind | " + ", ".join(f"{k} {n}" for k, n in v["by_kind"].items()) + " | |",
+              f"| selected vehicles | {v['selected']} | {p['selected_vehicles']} |",
+              f"| lane changers (one change) | {v['lane_changers']} | {p['lane_changers']} |",
+              f"| left (LCL) | {v['lcl']} | {p['lcl']} |",
+              f"| right (LCR) | {v['lcr']} | {p['lcr']} |",
+              f"| lane keepers drawn | {v['lane_keepers_sampled']} | {p['lane_keepers_sampled']} |",
+              f"| LCD duration, mean (sd) s | {_fmt(d['lcd']['mean'])} ({_fmt(d['lcd']['sd'])}) | "
+              f"{p['mean_lcd_s']:.2f} |",
+              f"| LCE duration, mean (sd) s | {_fmt(d['lce']['mean'])} ({_fmt(d['lce']['sd'])}) | "
+              f"{p['mean_lce_s']:.2f} |",
+              f"| time on the segment, mean (sd) s | {_fmt(d['travel_time']['mean'])} "
+              f"({_fmt(d['travel_time']['sd'])}) | {p['mean_travel_time_s']:.0f} |",
+              "", "### Samples", "",
+              "| D (s) | N | LK | LCL | LCR | file MB |", "|---|---|---|---|---|---|"]
+    for dur, c in stats["samples"].items():
+        lines.append(f"| {dur} | {c['N']} | {c['LK']} | {c['LCL']} | {c['LCR']} | {c['bytes'] / 1e6:.1f} |")
+    lines += ["", "The paper reports no sample counts per class.", "",
+              "### Wall time", "",
+              ", ".join(f"{k} {t:.1f} s" for k, t in stats["timings_s"].items()), ""]
+    return "\n".join(lines)
+
+
+def raw_section(tracks: pd.DataFrame, segment_length_m: float) -> tuple[dict | None, str | None]:
+    """The raw-data section of ``replication.data.report``, if that module is available."""
+    try:
+        from replication.data import report as raw_report
+    except ImportError:
+        return None, None
+    stats = raw_report.raw_stats(tracks, segment_length_m)
+    return stats, raw_report.format_raw_report(stats)
+
+
+def write_report(data_dir: Path, stats: dict, raw_stats: dict | None, raw_text: str | None) -> str:
+    """Write ``data_report.json`` and ``data_report.md`` atomically; return the markdown."""
+    text = format_report(stats, raw_text)
+    io.write_json(Path(data_dir) / "data_report.json", {"processing": stats, "raw": raw_stats})
+    io.write_text(Path(data_dir) / "data_report.md", text)
+    return text

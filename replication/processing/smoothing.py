@@ -1,0 +1,113 @@
+"""Trajectory smoothing and down-sampling (paper, Data Processing, Fig. 7).
+
+"The moving average filter is set to 15 frames (corresponding to a duration of
+0.5 seconds), and the sampling rate is configured at 3." Every position column
+(centre, head, tail, the four bounding-box corners) is averaged over a centred
+window of 15 frames of the same car, then every 3rd frame is kept, giving 10 Hz.
+Velocities and accelerations are then differentiated from the smoothed
+positions (:func:`derivative`), never taken from the raw ``speed`` column.
+
+Windows are full windows only: the first and last 7 frames of a car, and frames
+whose window would cross a gap in its frame numbers, are dropped. The kept
+frames are those with ``frame % 3 == 0``, so that all vehicles of a recording
+share the same 10 Hz clock (needed for neighbours at each step). A car whose
+frames have gaps keeps its longest contiguous 10 Hz piece.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from replication import config
+
+POSITION_COLUMNS: tuple[str, ...] = (
+    "x", "y", "head_x", "head_y", "tail_x", "tail_y",
+    "bb1_x", "bb1_y", "bb2_x", "bb2_y", "bb3_x", "bb3_y", "bb4_x", "bb4_y",
+)
+
+
+def _car_codes(frame: pd.DataFrame) -> np.ndarray:
+    key = ["recording", "car_id"] if "recording" in frame.columns else ["car_id"]
+    return frame.groupby(key, sort=False).ngroup().to_numpy()
+
+
+def smooth_and_downsample(tracks: pd.DataFrame, window: int = config.SMOOTH_WINDOW_FRAMES,
+                          step: int = config.DOWNSAMPLE) -> pd.DataFrame:
+    """Centred ``window``-frame moving average of positions, then every ``step``-th frame.
+
+    Args:
+        tracks: reader output, sorted by ``recording, car_id, frame`` (30 Hz).
+        window: odd number of frames (paper: 15).
+        step: keep frames with ``frame % step == 0`` (paper: 3, i.e. 10 Hz).
+
+    Returns:
+        DataFrame with ``recording, car_id, frame, t`` and the smoothed
+        :data:`POSITION_COLUMNS`, sorted by ``recording, car_id, frame``, each
+        car one contiguous run of 10 Hz steps.
+    """
+    if window % 2 != 1:
+        raise ValueError("the moving-average window must be odd (centred)")
+    half = window // 2
+    tracks = tracks.reset_index(drop=True)
+    car = _car_codes(tracks)
+    fr = tracks["frame"].to_numpy(np.int64)
+    n = len(tracks)
+    idx = np.arange(n)
+    lo, hi = idx - half, idx + half
+    ok = (lo >= 0) & (hi < n)
+    lo_c, hi_c = np.clip(lo, 0, n - 1), np.clip(hi, 0, n - 1)
+    ok &= (car[lo_c] == car) & (car[hi_c] == car) & (fr[hi_c] - fr[lo_c] == 2 * half)
+    ok &= fr % step == 0
+    keep = np.flatnonzero(ok)
+    out = {c: tracks[c].to_numpy()[keep] for c in ("recording", "car_id", "frame") if c in tracks}
+    for col in POSITION_COLUMNS:
+        csum = np.concatenate([[0.0], np.cumsum(tracks[col].to_numpy(float))])
+        out[col] = (csum[keep + half + 1] - csum[keep - half]) / window
+    smoothed = pd.DataFrame(out)
+    smoothed["t"] = smoothed["frame"].to_numpy(float) / config.FPS
+    return _longest_piece(smoothed, step)
+
+
+def _longest_piece(steps: pd.DataFrame, step: int) -> pd.DataFrame:
+    """Keep, per car, its longest run of consecutive ``step``-frame samples."""
+    car = _car_codes(steps)
+    fr = steps["frame"].to_numpy(np.int64)
+    new_piece = np.ones(len(steps), bool)
+    new_piece[1:] = (car[1:] != car[:-1]) | (fr[1:] - fr[:-1] != step)
+    piece = np.cumsum(new_piece)
+    sizes = np.bincount(piece)
+    best = pd.Series(sizes[piece]).groupby(car).transform("max").to_numpy()
+    # first piece of maximal size per car
+    first_best = pd.Series(np.where(sizes[piece] == best, piece, np.iinfo(np.int64).max)) \
+        .groupby(car).transform("min").to_numpy()
+    cols = [c for c in steps.columns]
+    return steps.loc[piece == first_best, cols].reset_index(drop=True)
+
+
+def derivative(values: np.ndarray, car: np.ndarray, dt: float) -> np.ndarray:
+    """Time derivative per car: central differences inside, one-sided at a car's ends.
+
+    Args:
+        values: (N,) samples on a regular grid of ``dt`` seconds, grouped by car.
+        car: (N,) car codes; consecutive equal codes are one contiguous track.
+        dt: step (s), 0.1 at 10 Hz.
+
+    Returns:
+        (N,) ``(v[i+1] - v[i-1]) / (2 dt)``; ``(v[i+1] - v[i]) / dt`` at a car's
+        first sample and ``(v[i] - v[i-1]) / dt`` at its last; 0 for a single sample.
+    """
+    values = np.asarray(values, float)
+    n = len(values)
+    out = np.zeros(n)
+    if n < 2:
+        return out
+    same_next = np.zeros(n, bool)
+    same_next[:-1] = car[1:] == car[:-1]
+    same_prev = np.zeros(n, bool)
+    same_prev[1:] = car[1:] == car[:-1]
+    nxt = np.where(same_next, np.roll(values, -1), values)
+    prv = np.where(same_prev, np.roll(values, 1), values)
+    span = (same_next.astype(float) + same_prev.astype(float)) * dt
+    np.divide(nxt - prv, span, out=out, where=span > 0)
+    return out

@@ -1,0 +1,91 @@
+"""Lane reconstruction (paper Fig. 6) recovers known lines from noisy picked points."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication.errors import InputError
+from replication.processing import lanes
+from test_processing_toys import LEFT, W, make_markings, line_offsets, vehicle, EDGE_Y0
+
+
+def _traffic():
+    t = np.arange(0, 5, 1 / 30)
+    cars = [vehicle(i + 1, t, 20 + 25 * t, np.full_like(t, (i % 3 + 0.5) * W)) for i in range(3)]
+    cars += [vehicle(i + 10, t, 20 + 25 * t, np.full_like(t, (i % 3 + 0.5) * W), direction="-x")
+             for i in range(3)]
+    return pd.concat(cars, ignore_index=True)
+
+
+def _true_offset(point):
+    """Lateral offset along LEFT of the +x carriageway from its true right edge."""
+    return (point - np.array([0.0, EDGE_Y0])) @ LEFT
+
+
+def test_recovers_lines_and_directions_from_noisy_points():
+    road = lanes.reconstruct_lanes(make_markings(noise=0.15, seed=3), _traffic())
+    assert road.names == ["+x", "-x"]
+    plus, minus = road.carriageways["+x"], road.carriageways["-x"]
+    assert plus.n_lanes == minus.n_lanes == 3
+    assert plus.line_ids == ("E0", "E1", "E2", "E3") and minus.line_ids == ("W0", "W1", "W2", "W3")
+    assert plus.forward[0] > 0 > minus.forward[0]
+    true = line_offsets()
+    errors = []
+    for c, prefix, sign in ((plus, "E", 1.0), (minus, "W", -1.0)):
+        for k in range(4):
+            pts = c.line_points(k)
+            got = np.array([_true_offset(p) for p in pts])
+            errors.append(np.abs(got - true[f"{prefix}{k}"]).max())
+    # raw picking noise is 0.15 m per point; the reconstruction is far better than a single point
+    assert max(errors) < 0.15
+    # lateral positions: a vehicle on the +x middle lane centre is 1.5 w from the right edge
+    mid = np.array([0.0, EDGE_Y0]) + 300 * np.array([np.cos(np.arctan2(8, 680)), np.sin(np.arctan2(8, 680))]) \
+        + 1.5 * W * LEFT
+    assert plus.lateral_from_edge(mid[0], mid[1]) == pytest.approx(1.5 * W, abs=0.1)
+
+
+def test_reconstruction_is_exact_without_noise_and_orientation_free():
+    markings = make_markings(noise=0.0)
+    traffic = _traffic()
+    road = lanes.reconstruct_lanes(markings, traffic)
+    c = road.carriageways["+x"]
+    for k in range(4):
+        got = np.array([_true_offset(p) for p in c.line_points(k)])
+        assert np.allclose(got, k * W, atol=1e-9)
+    # the same site rotated by 90 degrees (road along the image y axis)
+    rot = lambda x, y: (-y + 100.0, x)  # noqa: E731
+    m2 = markings.copy()
+    m2["x"], m2["y"] = rot(markings["x"], markings["y"])
+    t2 = traffic.copy()
+    for a in ("", "head_", "tail_"):
+        xs, ys = (f"{a}x", f"{a}y") if a else ("x", "y")
+        t2[xs], t2[ys] = rot(traffic[xs], traffic[ys])
+    road2 = lanes.reconstruct_lanes(m2, t2)
+    assert road2.names == ["+y", "-y"]
+    assert road2.carriageways["+y"].line_ids == ("E0", "E1", "E2", "E3")
+
+
+def test_one_direction_only_and_line_spacing_errors():
+    markings = make_markings()
+    plus_only = _traffic().query("car_id < 10")
+    road = lanes.reconstruct_lanes(markings, plus_only)
+    assert road.names == ["+x"]
+    broken = markings.copy()
+    broken.loc[broken.line_id == "E2", "y"] -= 1.6   # E2 now 1.6 m off its lane line
+    with pytest.raises(InputError, match="E2.*not a multiple of the lane width"):
+        lanes.reconstruct_lanes(broken, plus_only)
+    with pytest.raises(InputError, match="missing column 'x'"):
+        lanes.reconstruct_lanes(markings.drop(columns="x"), plus_only)
+
+
+def test_missing_divider_keeps_lane_multiples():
+    markings = make_markings().query("line_id != 'E1'")
+    road = lanes.reconstruct_lanes(markings, _traffic())
+    c = road.carriageways["+x"]
+    assert c.line_ids == ("E0", "E2", "E3") and c.line_k == (0, 2, 3) and c.n_lanes == 3
+
+
+def test_moving_average_shrinks_at_ends():
+    assert np.allclose(lanes.moving_average(np.array([0.0, 3.0, 6.0, 9.0]), 3), [1.5, 3.0, 6.0, 7.5])

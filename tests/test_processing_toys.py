@@ -1,0 +1,93 @@
+"""Hand-built roads and vehicles with known geometry for the processing tests.
+
+A straight 3 + 3 lane road tilted by ``TILT`` in image metres (x right, y
+down): traffic towards +x drives below the median (its right edge at the
+largest y), traffic towards -x above it. Vehicles follow analytic lateral
+profiles, so lane-change times can be computed by hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from replication import config
+
+W = config.LANE_WIDTH_M
+TILT = np.arctan2(8.0, 680.0)        # the lines drift 8 m across the image
+EDGE_Y0 = 40.0                       # right edge of the +x carriageway at x = 0
+MEDIAN = 4.0
+LENGTH, WIDTH = 4.5, 1.8
+F = np.array([np.cos(TILT), np.sin(TILT)])   # +x driving direction
+LEFT = np.array([F[1], -F[0]])                # driver's left of +x
+
+
+def line_offsets():
+    """Lateral offset along LEFT (m, from the +x right edge) of all 8 lines, by line id."""
+    plus = {f"E{k}": k * W for k in range(4)}
+    minus = {f"W{k}": 3 * W + MEDIAN + (3 - k) * W for k in range(4)}   # W0 = right edge of -x
+    return {**plus, **minus}
+
+
+def make_markings(points_per_line=9, noise=0.0, seed=0) -> pd.DataFrame:
+    """Lane markings (line_id, x, y in m) of the tilted road, with optional picking noise (m)."""
+    gen = np.random.default_rng(seed)
+    rows = []
+    origin = np.array([0.0, EDGE_Y0])
+    for line, off in line_offsets().items():
+        s = np.linspace(0.0, 680.0, points_per_line) + gen.uniform(-5, 5, points_per_line)
+        p = origin + s[:, None] * F + off * LEFT + gen.normal(0.0, noise, (points_per_line, 2))
+        rows += [{"line_id": line, "x": a, "y": b} for a, b in p]
+    return pd.DataFrame(rows)
+
+
+def road_point(s, d, direction="+x"):
+    """Image point at longitudinal s and lateral d (left of the right edge) of a carriageway."""
+    s, d = np.asarray(s, float), np.asarray(d, float)
+    origin = np.array([0.0, EDGE_Y0])
+    if direction == "+x":
+        return origin + s[..., None] * F + d[..., None] * LEFT
+    # -x: right edge is line W0, s runs from x = 680 backwards
+    edge = line_offsets()["W0"]
+    return origin + (680.0 - s)[..., None] * F + (edge - d)[..., None] * LEFT
+
+
+def vehicle(car_id, t, s, d, direction="+x", recording="rec"):
+    """Reader-contract rows of one vehicle with centre at (s(t), d(t)) and box from its motion."""
+    t = np.asarray(t, float)
+    frame = np.rint(t * config.FPS).astype(np.int64)
+    c = road_point(s, d, direction)
+    fwd = F if direction == "+x" else -F
+    left = np.array([fwd[1], -fwd[0]])
+    ds, dd = np.gradient(s, t), np.gradient(d, t)
+    psi = np.arctan2(dd, ds)                      # heading relative to the road, + left
+    h = np.cos(psi)[:, None] * fwd + np.sin(psi)[:, None] * left
+    r = np.column_stack([-h[:, 1], h[:, 0]])    # right of h in image axes
+    head, tail = c + 0.5 * LENGTH * h, c - 0.5 * LENGTH * h
+    bb1, bb2 = head + 0.5 * WIDTH * r, tail + 0.5 * WIDTH * r
+    bb3, bb4 = tail - 0.5 * WIDTH * r, head - 0.5 * WIDTH * r
+    out = pd.DataFrame({"recording": recording, "car_id": np.int64(car_id), "frame": frame,
+                        "t": frame / config.FPS, "x": c[:, 0], "y": c[:, 1]})
+    for name, p in (("head", head), ("tail", tail), ("bb1", bb1), ("bb2", bb2), ("bb3", bb3), ("bb4", bb4)):
+        out[f"{name}_x"], out[f"{name}_y"] = p[:, 0], p[:, 1]
+    out["speed"] = np.hypot(ds, dd)
+    out["heading"] = 90.0
+    out["course"] = np.degrees(np.arctan2(h[:, 1], h[:, 0]))
+    out["lane_id"] = 1
+    out["lat"], out["lon"] = 28.0, -81.0
+    return out
+
+
+def lane_change_profile(t, t0, duration, d_from, side):
+    """Cosine lateral profile: d_from until t0, then +-W over ``duration`` seconds."""
+    u = np.clip((t - t0) / duration, 0.0, 1.0)
+    return d_from + side * W * 0.5 * (1.0 - np.cos(np.pi * u))
+
+
+def test_vehicle_box_is_consistent():
+    t = np.arange(0, 3, 1 / 30)
+    v = vehicle(1, t, 10 + 25 * t, np.full_like(t, 1.5 * W))
+    assert np.allclose(np.hypot(v.head_x - v.tail_x, v.head_y - v.tail_y), LENGTH)
+    assert np.allclose(np.hypot(v.bb1_x - v.bb4_x, v.bb1_y - v.bb4_y), WIDTH)
+    # front-right corner of +x traffic lies below (larger y than) the front-left one
+    assert (v.bb1_y > v.bb4_y).all()
