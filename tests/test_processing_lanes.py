@@ -68,10 +68,10 @@ def test_reconstruction_is_exact_without_noise_and_orientation_free():
 
 
 def test_one_direction_only_and_line_spacing_errors():
-    markings = make_markings()
+    markings = make_markings().query("line_id.str.startswith('E')")
     plus_only = _traffic().query("car_id < 10")
     road = lanes.reconstruct_lanes(markings, plus_only)
-    assert road.names == ["+x"]
+    assert road.names == ["+x"] and road.carriageways["+x"].n_lanes == 3
     broken = markings.copy()
     broken.loc[broken.line_id == "E2", "y"] -= 1.6   # E2 now 1.6 m off its lane line
     with pytest.raises(InputError, match="E2.*not a multiple of the lane width"):
