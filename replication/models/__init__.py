@@ -22,7 +22,9 @@ from replication.models.heads import TASKS, task_heads
 from replication.models.loss import UncertaintyLoss
 from replication.models.lstm import LSTMBaseline, build_lstm
 from replication.models.mixing import ExpertMixture
-from replication.models.tmmoe import TMMOE, build_tmmoe, tcn_dilations, tcn_receptive_field
+from replication.models.tmmoe import (
+    TMMOE, build_tmmoe, convert_recurrence, tcn_dilations, tcn_receptive_field,
+)
 from replication.models.trainer import HISTORY_KEYS, UncertaintyTrainer, make_trainer
 
 try:  # the fused recurrence registers FusedLSTM when it is present
@@ -32,7 +34,7 @@ except ModuleNotFoundError as _exc:
         raise
 
 __all__ = [
-    "build_tmmoe", "build_lstm", "make_trainer",
+    "build_tmmoe", "build_lstm", "make_trainer", "convert_recurrence",
     "TMMOE", "LSTMBaseline", "UncertaintyTrainer", "UncertaintyLoss",
     "ExpertMixture", "StackExperts",
     "expert_block", "gate_block", "task_heads",

@@ -174,6 +174,43 @@ class TMMOE(keras.Model):
         return probe.predict(x, batch_size=batch_size, verbose=0)
 
 
+def convert_recurrence(model: TMMOE, recurrence: str) -> TMMOE:
+    """A copy of ``model`` with the other expert/gate recurrence and the same weights.
+
+    ``"separate"`` and ``"fused"`` compute the same function; this moves the
+    weights between them (e.g. train fused for speed, inspect the experts as
+    plain Keras LSTMs). The shared TCN, towers and heads are copied as they are;
+    expert ``i`` and the gate of task ``k`` map to group ``i`` of ``experts`` and
+    group ``k`` of ``gate_lstms`` (``FusedLSTM.set_weights_from_lstms``).
+
+    Args:
+        model: a built :class:`TMMOE`.
+        recurrence: ``"separate"`` or ``"fused"``.
+
+    Returns:
+        A new :class:`TMMOE` with ``recurrence``, predicting as ``model`` does.
+    """
+    check_recurrence(recurrence)
+    new = TMMOE.from_config({**model.get_config(), "recurrence": recurrence})
+    experts = [f"expert_{i:02d}" for i in range(model.num_experts)]
+    gates = [f"gate_lstm_{task}" for task in TASKS]
+    recurrent = set(experts) | set(gates) | {"experts", "gate_lstms"}
+    for layer in model.layers:
+        if layer.weights and layer.name not in recurrent:
+            new.get_layer(layer.name).set_weights(layer.get_weights())
+    if model.recurrence == recurrence:
+        for name in experts + gates if recurrence == "separate" else ("experts", "gate_lstms"):
+            new.get_layer(name).set_weights(model.get_layer(name).get_weights())
+    elif recurrence == "fused":
+        new.get_layer("experts").set_weights_from_lstms([model.get_layer(n) for n in experts])
+        new.get_layer("gate_lstms").set_weights_from_lstms([model.get_layer(n) for n in gates])
+    else:
+        for fused, names in (("experts", experts), ("gate_lstms", gates)):
+            for name, lstm in zip(names, model.get_layer(fused).to_lstms()):
+                new.get_layer(name).set_weights(lstm.get_weights())
+    return new
+
+
 def build_tmmoe(input_shape, num_experts: int = 12, expert_units: int = 64, tcn_filters: int = 64,
                 tcn_kernel_size: int = 2, tcn_stacks: int = 1, dilations=None, tower_units: int = 64,
                 recurrence: str = "separate", name: str = "tmmoe") -> TMMOE:
