@@ -1,0 +1,246 @@
+"""One (model, D, split, fold) run of the protocol (``tmmoe run``).
+
+    tmmoe run --profile fast --model tmmoe --duration 6 --split random --fold 0 \
+        --data-dir data --out results/runs/tmmoe_6s_random_f0.json
+
+Steps (paper, EXPERIMENT AND RESULTS): load ``samples_{D}s.npz``; 8:2 split;
+fold ``K`` of the k-fold cross-validation on the 80 % (fit on the other folds,
+validate on fold ``K``); standardise with statistics of the fitting part only;
+train with Adam and the uncertainty-weighted loss (eq. 16); "In each epoch,
+the loss function is computed independently for the test set" (Fig. 10), so
+the held-out test set is evaluated after every epoch as well; report metrics
+on the test set.
+
+Outputs, beside ``--out`` (``X.json``), each written atomically:
+
+* ``X.json``: the result (test and validation metrics). Written last: a run
+  whose result file exists is done and is skipped when rerun;
+* ``X.history.json``: per-epoch training, validation (``val_``) and test
+  (``test_``) losses per task, sigmas and accuracy;
+* ``X.keras``: the trained prediction model (inputs standardised with the
+  statistics saved in the predictions file);
+* ``X.predictions.npz``: test-set intention probabilities, lon/lat predictions
+  and truths in metres, sample ids (Figs. 11 to 13), and the standardisation;
+* ``X.timing.json``: wall times (kept out of the result file, so that result
+  files of identical runs are byte-identical).
+
+An interrupted run resumes from the Keras ``BackupAndRestore`` checkpoint and
+the epoch log in ``X.partial/`` (removed when the run finishes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from replication import config, io
+from replication.errors import InputError
+from replication.experiments import dataset, metrics, profiles
+
+
+def run_name(model: str, duration: int, split: str, fold: int, drop: str | None = None) -> str:
+    """File stem of a run, e.g. ``tmmoe_6s_random_f0`` or ``tmmoe_6s_vehicle_f1_no-coupling``."""
+    name = f"{model}_{int(duration)}s_{split}_f{int(fold)}"
+    return f"{name}_no-{drop}" if drop else name
+
+
+def run_seed(model: str, duration: int, split: str, fold: int, drop: str | None = None) -> int:
+    """The run's global seed (weights initialisation, batch order)."""
+    return config.derive_seed("run", model, int(duration), split, int(fold), drop or "all")
+
+
+def sibling(out: Path, suffix: str) -> Path:
+    """``results/runs/X.json`` -> ``results/runs/X<suffix>``."""
+    out = Path(out)
+    return out.with_name(out.stem + suffix)
+
+
+def _rounded_logs(logs: dict) -> dict:
+    return {k: metrics.rounded(v) for k, v in sorted(logs.items())}
+
+
+def make_protocol_log(state_dir: Path, x_test, y_test, batch_size: int, patience: int | None):
+    """A Keras callback: per-epoch test evaluation, epoch log, early stopping.
+
+    Everything it needs to resume lives in ``state_dir`` (``log.json``,
+    ``best.weights.h5``), so early stopping continues correctly after an
+    interruption. Paper, Fig. 10: "In each epoch, the loss function is
+    computed independently for the test set".
+    """
+    import keras
+
+    class ProtocolLog(keras.callbacks.Callback):
+        def __init__(self):
+            super().__init__()
+            self.log_path = state_dir / "log.json"
+            self.best_path = state_dir / "best.weights.h5"
+            self.entries: list[dict] = []
+            self.epoch_seconds: list[float] = []
+            self._started = None
+
+        def on_train_begin(self, logs=None):
+            if self.log_path.exists():
+                self.entries = json.loads(self.log_path.read_text())["entries"]
+
+        def on_epoch_begin(self, epoch, logs=None):
+            # BackupAndRestore resumes at ``epoch``; forget anything logged after it.
+            self.entries = [e for e in self.entries if e["epoch"] < epoch]
+            self._started = time.perf_counter()
+
+        @property
+        def best(self) -> dict | None:
+            scored = [e for e in self.entries if e.get("val_loss") is not None]
+            return min(scored, key=lambda e: (e["val_loss"], e["epoch"])) if scored else None
+
+        def on_epoch_end(self, epoch, logs=None):
+            logs = logs if logs is not None else {}
+            test = self.model.evaluate(x_test, y_test, batch_size=batch_size, verbose=0, return_dict=True)
+            entry = {"epoch": epoch, **_rounded_logs(logs), **_rounded_logs({f"test_{k}": v for k, v in test.items()})}
+            self.entries.append(entry)
+            best = self.best
+            if best is not None and best["epoch"] == epoch and patience is not None:
+                with io.atomic_path(self.best_path, suffix=".weights.h5") as tmp:
+                    self.model.save_weights(tmp)
+            io.write_json(self.log_path, {"entries": self.entries})
+            self.epoch_seconds.append(time.perf_counter() - self._started)
+            if patience is not None and best is not None and epoch - best["epoch"] >= patience:
+                self.model.stop_training = True
+            logs.update({f"test_{k}": v for k, v in test.items()})
+
+    return ProtocolLog()
+
+
+def history_from_entries(entries: list[dict]) -> dict:
+    """Epoch log -> ``{"epoch": [...], key: [...]}`` (one list per metric)."""
+    keys = sorted({k for e in entries for k in e})
+    return {k: [e.get(k) for e in entries] for k in keys}
+
+
+def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
+    """Train one run and write its model, predictions and history.
+
+    Returns:
+        ``(result, epoch_seconds)``: the result dict (not yet written) and the
+        wall time of each epoch.
+    """
+    profile = profiles.get_profile(args.profile)
+    if args.model not in profiles.MODELS:
+        raise InputError(f"unknown model '{args.model}'", column="--model", hint="use tmmoe or lstm")
+    if args.duration not in config.INPUT_LENGTHS_S:
+        raise InputError(f"duration {args.duration} s is not one of {config.INPUT_LENGTHS_S}", column="--duration")
+    out = Path(args.out)
+    name = out.stem
+    samples, part = dataset.prepare(args.data_dir, args.duration, profile, args.split, args.fold, args.drop)
+
+    import tensorflow as tf
+
+    tf.config.threading.set_intra_op_parallelism_threads(profile.threads)
+    tf.config.threading.set_inter_op_parallelism_threads(profile.threads)
+    seed = config.set_global_seed(run_seed(args.model, args.duration, args.split, args.fold, args.drop))
+
+    import keras
+
+    from replication import models
+    from replication.experiments.normalise import Standardiser
+
+    fit, val, test = (samples.take(p) for p in (part.fit, part.val, part.test))
+    norm = Standardiser.fit(fit.X, fit.y_lon, fit.y_lat)
+
+    def xy(s):
+        return norm.transform_x(s.X), {"intent": s.y_intent, "lon": norm.transform_target("lon", s.y_lon),
+                                       "lat": norm.transform_target("lat", s.y_lat)}
+
+    x_fit, y_fit = xy(fit)
+    x_val, y_val = xy(val)
+    x_test, y_test = xy(test)
+
+    input_shape = x_fit.shape[1:]
+    if args.model == "tmmoe":
+        net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
+    else:
+        net = models.build_lstm(input_shape)
+    trainer = models.make_trainer(net, learning_rate=profile.learning_rate)
+    trainer(x_fit[:1])  # build it: BackupAndRestore restores into built models only
+
+    state_dir = sibling(out, ".partial")
+    state_dir.mkdir(parents=True, exist_ok=True)
+    log = make_protocol_log(state_dir, x_test, y_test, profile.batch_size, profile.patience)
+    backup = keras.callbacks.BackupAndRestore(str(state_dir / "backup"), double_checkpoint=True)
+    print(f"run {name}: {len(fit)} fit, {len(val)} validation, {len(test)} test windows, "
+          f"input {tuple(input_shape)}, up to {profile.epochs} epochs", flush=True)
+    trainer.fit(x_fit, y_fit, validation_data=(x_val, y_val), epochs=profile.epochs,
+                batch_size=profile.batch_size, shuffle=True, callbacks=[log, backup],
+                verbose=args.verbose)
+
+    best = log.best
+    weights = "last"
+    if profile.patience is not None and best is not None and log.best_path.exists():
+        trainer.load_weights(log.best_path)
+        weights = f"best validation loss (epoch {best['epoch'] + 1})"
+
+    def predict(x, s):
+        p = net.predict(x, batch_size=profile.batch_size, verbose=0)
+        lon, lat = norm.inverse_target("lon", p["lon"]), norm.inverse_target("lat", p["lat"])
+        return np.asarray(p["intent"], np.float32), lon, lat, metrics.evaluate(
+            y_intent=s.y_intent, prob=p["intent"], y_lon=s.y_lon, lon=lon, y_lat=s.y_lat, lat=lat)
+
+    prob, lon, lat, test_metrics = predict(x_test, test)
+    *_, val_metrics = predict(x_val, val)
+
+    with io.atomic_path(sibling(out, ".keras")) as tmp:
+        net.save(tmp)
+    io.write_npz(sibling(out, ".predictions.npz"), sample_index=test.index, recording=test.recording,
+                 car_id=test.car_id, t_end=test.t_end, intent_true=test.y_intent, intent_prob=prob,
+                 lon_true=test.y_lon, lon_pred=lon, lat_true=test.y_lat, lat_pred=lat,
+                 feature_names=samples.feature_names, **norm.as_arrays())
+    io.write_json(sibling(out, ".history.json"), history_from_entries(log.entries))
+    result = {
+        "run": {"kind": "model", "name": name, "model": args.model, "duration": args.duration,
+                "split": args.split, "fold": args.fold, "drop": args.drop, "profile": profile.name,
+                "seed": seed},
+        "profile": profile.as_dict(),
+        "data": {"file": Path(samples.path).name, "n_fit": len(fit), "n_val": len(val), "n_test": len(test),
+                 "timesteps": int(input_shape[0]), "features": list(samples.feature_names)},
+        "training": {"epochs_run": len(log.entries), "weights": weights,
+                     "best_epoch": None if best is None else best["epoch"] + 1},
+        "test": test_metrics,
+        "validation": val_metrics,
+    }
+    return result, log.epoch_seconds
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default="fast", help="smoke, fast or paper (default fast)")
+    parser.add_argument("--model", required=True, choices=profiles.MODELS)
+    parser.add_argument("--duration", type=int, required=True, help="input length D in s (3, 6 or 9)")
+    parser.add_argument("--split", required=True, choices=profiles.SPLITS)
+    parser.add_argument("--fold", type=int, required=True)
+    parser.add_argument("--drop", choices=profiles.DROPS, default=None,
+                        help="remove one feature group (Table 2)")
+    parser.add_argument("--data-dir", default=str(config.DATA_DIR))
+    parser.add_argument("--out", required=True, help="result JSON to write (siblings get the other outputs)")
+    parser.add_argument("--verbose", type=int, default=2, choices=(0, 1, 2),
+                        help="Keras progress: 2 = one line per epoch (default)")
+
+
+def command(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.exists():
+        print(f"run {out.stem}: done already ({out})")
+        return 0
+    start = time.perf_counter()
+    result, epoch_seconds = train_and_evaluate(args)
+    wall = time.perf_counter() - start
+    io.write_json(sibling(out, ".timing.json"), {"wall_s": round(wall, 2),
+                                                   "epoch_s": [round(s, 2) for s in epoch_seconds]})
+    io.write_json(out, result)
+    shutil.rmtree(sibling(out, ".partial"), ignore_errors=True)
+    t = result["test"]
+    print(f"run {out.stem}: {result['training']['epochs_run']} epochs, test acc {t['intent']['acc']:.4f}, "
+          f"lon RMSE {t['lon']['rmse']:.3f} m, lat RMSE {t['lat']['rmse']:.3f} m [{wall:.1f} s]", flush=True)
+    return 0
