@@ -1,6 +1,7 @@
 """``tmmoe data``: the paper's processing chain from trajectory files to samples.
 
-    tmmoe data --source DIR --data-dir DIR [--stride STEPS] [--lcd-rule literature|paper]
+    tmmoe data --source DIR --data-dir DIR [--stride STEPS] [--lcd-stride STEPS]
+               [--lcd-rule literature|paper]
                [--lane-keepers 400] [--durations 3 6 9]
 
 ``DIR`` holds CitySim trajectory CSVs and ``lane_markings.csv`` (real data or
@@ -22,7 +23,8 @@ from pathlib import Path
 from replication import config
 from replication.errors import InputError
 
-DEFAULT_STRIDE = 5   # steps (0.5 s) between window ends; see docs/deviations.md
+DEFAULT_STRIDE = 5       # steps (0.5 s) between window ends; see docs/deviations.md
+DEFAULT_LCD_STRIDE = 1   # every step inside the LCD stage (the only LCL/LCR labels)
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -32,6 +34,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                         help="where events.csv, samples_*.npz and the report go")
     parser.add_argument("--stride", type=int, default=DEFAULT_STRIDE,
                         help=f"10 Hz steps between window ends (default {DEFAULT_STRIDE} = 0.5 s)")
+    parser.add_argument("--lcd-stride", type=int, default=DEFAULT_LCD_STRIDE,
+                        help="steps between window ends inside the LCD stage "
+                             f"(default {DEFAULT_LCD_STRIDE}; equal to --stride for a uniform grid)")
     parser.add_argument("--lcd-rule", choices=("literature", "paper"), default="literature",
                         help="LCD start: |v_lat| > 0.1 m/s (literature, default) or the paper's image-frame rule")
     parser.add_argument("--lane-keepers", type=int, default=config.PAPER["lane_keepers_sampled"],
@@ -57,7 +62,8 @@ class ChainResult:
 
 
 def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.INPUT_LENGTHS_S,
-              stride: int = DEFAULT_STRIDE, lcd_rule: str = "literature",
+              stride: int = DEFAULT_STRIDE, lcd_stride: int | None = DEFAULT_LCD_STRIDE,
+              lcd_rule: str = "literature",
               lane_keepers: int = config.PAPER["lane_keepers_sampled"], progress: bool = False,
               markings_path: str = "lane_markings.csv") -> ChainResult:
     """The whole chain in memory (no files).
@@ -66,6 +72,7 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
         tracks: reader output (docs/design.md).
         markings: ``line_id, x, y`` (m).
         durations: input lengths D (s). stride: steps between window ends.
+        lcd_stride: steps between window ends inside the LCD stage (``None``: ``stride`` grid only).
         lcd_rule: ``"literature"`` or ``"paper"``. lane_keepers: LK vehicles drawn.
         progress: show tqdm bars.
     """
@@ -107,7 +114,7 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
     t0 = tick("features", t0)
     result = ChainResult(road, steps, candidates, events, rows, feats, names, groups, timings=timings)
     for d in durations:
-        result.samples[int(d)] = samples.build_samples(rows, feats, events, int(d), stride)
+        result.samples[int(d)] = samples.build_samples(rows, feats, events, int(d), stride, lcd_stride)
         t0 = tick(f"samples {d}s", t0)
     bar.close()
     return result
@@ -116,6 +123,8 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
 def _check_args(args) -> None:
     if args.stride < 1:
         raise InputError(f"stride {args.stride} must be at least 1", column="--stride")
+    if args.lcd_stride < 1:
+        raise InputError(f"LCD stride {args.lcd_stride} must be at least 1", column="--lcd-stride")
     if args.lane_keepers < 0:
         raise InputError(f"--lane-keepers {args.lane_keepers} must not be negative", column="--lane-keepers")
     bad = [d for d in args.durations if d < 1]
@@ -140,10 +149,14 @@ def command(args) -> int:
     wall = time.perf_counter()
     t0 = time.perf_counter()
     paths = citysim.find_trajectory_files(source)
-    tracks = citysim.read_trajectories(paths)
+    if not paths:
+        raise InputError("no trajectory CSV besides lane_markings.csv", path=source,
+                         hint="put the CitySim trajectory files in the source directory")
+    tracks = citysim.read_trajectories(paths, cache_dir=data_dir / ".cache")
     markings = lane_input.read_lane_markings(source / "lane_markings.csv")
     read_s = time.perf_counter() - t0
     result = run_chain(tracks, markings, durations=args.durations, stride=args.stride,
+                       lcd_stride=args.lcd_stride,
                        lcd_rule=args.lcd_rule, lane_keepers=args.lane_keepers, progress=True,
                        markings_path=str(source / "lane_markings.csv"))
     t0 = time.perf_counter()
@@ -158,7 +171,8 @@ def command(args) -> int:
                      "bytes": path.stat().st_size}
     timings = {"read": read_s, **result.timings, "write": time.perf_counter() - t0}
     timings["total"] = time.perf_counter() - wall
-    settings = {"source": str(source), "stride": args.stride, "lcd_rule": args.lcd_rule,
+    settings = {"source": str(source), "stride": args.stride, "lcd_stride": args.lcd_stride,
+                "lcd_rule": args.lcd_rule,
                 "lane_keepers": args.lane_keepers, "durations": " ".join(map(str, args.durations)),
                 "seed": config.SEED, "features": len(result.feature_names)}
     stats = report.processing_stats(result.candidates, result.events, counts, result.road, settings,

@@ -80,7 +80,7 @@ def format_report(stats: dict, raw_text: str | None = None) -> str:
     v, d, p = stats["vehicles"], stats["durations_s"], stats["paper"]
     lines = ["# Data report", ""]
     if raw_text:
-        lines += [raw_text.rstrip(), ""]
+        lines += ["## Raw data", "", raw_text.rstrip(), ""]
     lines += ["## Processing", "",
               "Settings: " + ", ".join(f"{k}={_fmt(val)}" for k, val in sorted(stats["settings"].items())), "",
               "Carriageways: " + "; ".join(f"{n} ({c['lanes']} lanes, lines {', '.join(c['lines'])}, "

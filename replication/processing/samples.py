@@ -6,7 +6,9 @@ with ``e`` such that the next 30 steps exist (the 3 s targets) and, for a lane
 changer, ``t_e < lce_start`` ("samples ... are extracted, before the LCE
 process"). Window ends are spaced ``stride`` steps apart, counted back from
 the last admissible end (so the window ending just before the LCE is always
-included).
+included); inside a lane changer's LCD stage they may be denser
+(``lcd_stride``, default every step in ``tmmoe data``), because the LCD lasts
+only about 1.7 s and holds all of the lane-change labels.
 
 Labels ("If the endpoint falls within the lane change decision (LCD) stage,
 the sequence is labeled as either left lane change (LLC) or right lane change
@@ -26,7 +28,8 @@ import pandas as pd
 from replication import config, io
 
 
-def window_ends(t: np.ndarray, length: int, stride: int, lce_start: float | None) -> np.ndarray:
+def window_ends(t: np.ndarray, length: int, stride: int, lce_start: float | None,
+                lcd_start: float | None = None, lcd_stride: int | None = None) -> np.ndarray:
     """Admissible window-end indices of one vehicle (ascending).
 
     Args:
@@ -34,6 +37,10 @@ def window_ends(t: np.ndarray, length: int, stride: int, lce_start: float | None
         length: window length ``T`` in steps.
         stride: steps between consecutive window ends.
         lce_start: LCE start time (s) for lane changers, ``None`` for lane keepers.
+        lcd_start: LCD start time (s) for lane changers; with ``lcd_stride``,
+            ends inside ``[lcd_start, lce_start)`` are taken every ``lcd_stride``
+            steps (counted back from the last admissible end) in addition.
+        lcd_stride: steps between window ends inside the LCD stage.
     """
     last = len(t) - 1 - config.HORIZON_STEPS
     if lce_start is not None and np.isfinite(lce_start):
@@ -42,11 +49,16 @@ def window_ends(t: np.ndarray, length: int, stride: int, lce_start: float | None
     first = length - 1
     if last < first:
         return np.zeros(0, np.int64)
-    return np.arange(last, first - 1, -int(stride), dtype=np.int64)[::-1]
+    ends = np.arange(last, first - 1, -int(stride), dtype=np.int64)
+    if lcd_stride is not None and lcd_start is not None and lce_start is not None:
+        dense = np.arange(last, first - 1, -int(lcd_stride), dtype=np.int64)
+        dense = dense[t[dense] >= lcd_start - 1e-6]
+        ends = np.union1d(ends, dense)
+    return np.sort(ends)
 
 
 def build_samples(rows: pd.DataFrame, features: np.ndarray, events: pd.DataFrame,
-                  duration_s: int, stride: int) -> dict[str, np.ndarray]:
+                  duration_s: int, stride: int, lcd_stride: int | None = None) -> dict[str, np.ndarray]:
     """All windows of length ``duration_s`` for the selected vehicles.
 
     Args:
@@ -56,6 +68,8 @@ def build_samples(rows: pd.DataFrame, features: np.ndarray, events: pd.DataFrame
         events: ``events.csv`` rows (``recording, carId, intention, lcd_start_s, lce_start_s``).
         duration_s: D in seconds.
         stride: steps between window ends.
+        lcd_stride: steps between window ends inside a lane changer's LCD
+            stage (``None``: the same grid as ``stride``).
 
     Returns:
         The arrays of one sample file (docs/design.md), without the feature names.
@@ -69,7 +83,8 @@ def build_samples(rows: pd.DataFrame, features: np.ndarray, events: pd.DataFrame
         lo = int(idx[0])
         e = ev.loc[(rec, car_id)]
         lce = float(e["lce_start_s"]) if e["intention"] != "LK" else None
-        local = window_ends(t_all[idx], length, stride, lce)
+        lcd = float(e["lcd_start_s"]) if e["intention"] != "LK" else None
+        local = window_ends(t_all[idx], length, stride, lce, lcd, lcd_stride)
         if len(local) == 0:
             continue
         label = np.zeros(len(local), np.int64)

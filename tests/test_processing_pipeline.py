@@ -1,0 +1,94 @@
+"""`tmmoe data` end to end on a directory of CitySim-schema files built by hand."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication import cli, config
+from replication.processing import samples
+from test_processing_toys import W, lane_change_profile, make_markings, vehicle
+
+pytest.importorskip("replication.data.citysim")
+
+M_TO_FT = 1.0 / config.FT_TO_M
+
+
+def _citysim_csv(tracks: pd.DataFrame) -> pd.DataFrame:
+    """The reader contract turned back into CitySim columns (feet, mph)."""
+    out = pd.DataFrame({"frameNum": tracks["frame"], "carId": tracks["car_id"]})
+    pairs = {"carCenter": ("x", "y"), "head": ("head_x", "head_y"), "tail": ("tail_x", "tail_y"),
+             **{f"boundingBox{i}": (f"bb{i}_x", f"bb{i}_y") for i in range(1, 5)}}
+    for name, (cx, cy) in pairs.items():
+        out[f"{name}X"] = (tracks[cx] * M_TO_FT * 10).round(0)      # pixels at 10 px/ft
+        out[f"{name}Y"] = (tracks[cy] * M_TO_FT * 10).round(0)
+        out[f"{name}Xft"] = tracks[cx] * M_TO_FT
+        out[f"{name}Yft"] = tracks[cy] * M_TO_FT
+    out["carCenterLat"], out["carCenterLon"] = tracks["lat"], tracks["lon"]
+    out["speed"] = tracks["speed"] / config.MPH_TO_MS
+    out["heading"], out["course"], out["laneId"] = tracks["heading"], tracks["course"], tracks["lane_id"]
+    return out
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory):
+    d = tmp_path_factory.mktemp("citysim")
+    t = np.arange(0, 27, 1 / 30)
+    cars = [vehicle(1, t, 10 + 25 * t, lane_change_profile(t, 14.0, 3.0, 0.5 * W, +1)),
+            vehicle(2, t, 40 + 24 * t, lane_change_profile(t, 16.0, 2.5, 1.5 * W, -1)),
+            vehicle(3, t, 25 * t, np.full_like(t, 1.5 * W)),
+            vehicle(4, t, 60 + 23 * t, np.full_like(t, 2.5 * W)),
+            vehicle(5, t, 20 + 26 * t, np.full_like(t, 0.5 * W), direction="-x")]
+    tracks = pd.concat(cars, ignore_index=True)
+    _citysim_csv(tracks).to_csv(d / "rec1.csv", index=False)
+    m = make_markings(noise=0.1)
+    pd.DataFrame({"lineId": m["line_id"], "x_ft": m["x"] * M_TO_FT, "y_ft": m["y"] * M_TO_FT}) \
+        .to_csv(d / "lane_markings.csv", index=False)
+    return d
+
+
+def test_tmmoe_data_writes_events_samples_and_report(source, tmp_path, capsys):
+    out = tmp_path / "data"
+    code = cli.main(["data", "--source", str(source), "--data-dir", str(out), "--lane-keepers", "2",
+                     "--durations", "3", "6", "--stride", "4"])
+    assert code == 0
+    ev = pd.read_csv(out / "events.csv")
+    assert list(ev.columns) == ["recording", "carId", "direction", "intention", "from_lane", "to_lane",
+                                "lcd_start_s", "lce_start_s", "lce_end_s"]
+    assert (ev["recording"] == "rec1").all()
+    assert sorted(ev.loc[ev.intention != "LK", "carId"]) == [1, 2]
+    assert (ev["intention"] == "LK").sum() == 2
+    for d in (3, 6):
+        with np.load(out / f"samples_{d}s.npz", allow_pickle=False) as z:
+            assert z["X"].shape[1] == 10 * d and set(z["car_id"]) <= set(ev["carId"])
+    assert not (out / "samples_9s.npz").exists()
+    rep = json.loads((out / "data_report.json").read_text())
+    assert rep["processing"]["vehicles"]["lane_changers"] == 2
+    assert rep["processing"]["settings"]["stride"] == 4
+    text = (out / "data_report.md").read_text()
+    assert "LCD duration" in text and text.strip() in capsys.readouterr().out
+
+
+def test_tmmoe_data_rejects_bad_input(source, tmp_path, capsys):
+    assert cli.main(["data", "--source", str(tmp_path / "nope"), "--data-dir", str(tmp_path / "o")]) == 2
+    assert "source directory does not exist" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert cli.main(["data", "--source", str(empty), "--data-dir", str(tmp_path / "o")]) == 2
+    assert "lane_markings.csv is missing" in capsys.readouterr().err
+    assert cli.main(["data", "--source", str(source), "--data-dir", str(tmp_path / "o"), "--stride", "0"]) == 2
+    assert "--stride" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_lcd_stride_adds_every_step_inside_the_lcd_stage():
+    t = np.round(np.arange(200) * 0.1, 4)
+    coarse = samples.window_ends(t, 30, 10, lce_start=12.0, lcd_start=10.0)
+    dense = samples.window_ends(t, 30, 10, lce_start=12.0, lcd_start=10.0, lcd_stride=1)
+    assert set(coarse) <= set(dense)
+    inside = dense[(t[dense] >= 10.0) & (t[dense] < 12.0)]
+    assert len(inside) == 20 and np.all(np.diff(inside) == 1)
+    assert np.all(np.diff(dense[t[dense] < 10.0]) == 10)
