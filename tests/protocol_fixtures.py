@@ -67,3 +67,33 @@ def make_data_dir(data_dir: Path, durations=(3, 6, 9), **kwargs) -> Path:
     for d in durations:
         make_samples(Path(data_dir) / f"samples_{d}s.npz", d, **kwargs)
     return Path(data_dir)
+
+
+def _metrics(acc=None, lon=None, lat=None) -> dict:
+    out = {}
+    if acc is not None:
+        out["intent"] = {"acc": acc, "auc": {"LK": 0.9, "LCL": 0.95, "LCR": None}}
+    for task, v in (("lon", lon), ("lat", lat)):
+        if v is not None:
+            out[task] = {"rmse": v, "mae": round(0.8 * v, 6), "rmse_per_step": [v] * config.HORIZON_STEPS}
+    return out
+
+
+def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> None:
+    """Result files for every run of ``profile`` with chosen numbers.
+
+    Args:
+        model_value: ``f(spec) -> (acc, lon_rmse, lat_rmse)`` for model runs.
+        baseline_value: ``f(name, spec) -> number`` for each baseline.
+    """
+    from replication.experiments import plan
+
+    for spec in plan.table1_runs(profile) + plan.table2_runs(profile):
+        acc, lon, lat = model_value(spec)
+        io.write_json(spec.path(results_dir), {"run": {"kind": "model", "profile": profile.name},
+                                               "test": _metrics(acc, lon, lat)})
+    for spec in plan.baseline_runs(profile):
+        b = {name: _metrics(lon=baseline_value(name, spec), lat=baseline_value(name, spec) / 10)
+             for name in ("constant_velocity", "constant_acceleration", "ridge")}
+        b.update({name: _metrics(acc=baseline_value(name, spec)) for name in ("majority", "logistic_regression")})
+        io.write_json(spec.path(results_dir), {"run": {"kind": "baselines", "profile": profile.name}, "baselines": b})

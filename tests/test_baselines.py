@@ -1,0 +1,65 @@
+"""Non-deep baselines: exact on kinematic toys, learned ones beat the majority class."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from protocol_fixtures import make_samples
+from replication.errors import InputError
+from replication.experiments import baselines, dataset, profiles
+
+
+def test_constant_velocity_and_acceleration_formulas():
+    t = baselines.horizon_times()
+    assert t[0] == pytest.approx(0.1) and t[-1] == pytest.approx(3.0) and len(t) == 30
+    cv = baselines.constant_velocity(np.array([10.0, -1.0]))
+    assert cv[0, -1] == pytest.approx(30.0) and cv[1, 9] == pytest.approx(-1.0)
+    ca = baselines.constant_acceleration(np.array([10.0]), np.array([2.0]))
+    assert ca[0, -1] == pytest.approx(30.0 + 9.0)
+
+
+@pytest.fixture(scope="module")
+def samples(tmp_path_factory):
+    path = make_samples(tmp_path_factory.mktemp("bl") / "samples_3s.npz", 3, n_vehicles=60, windows=5)
+    return dataset.load_samples(path)
+
+
+def test_baselines_on_learnable_toy(samples):
+    part = dataset.partition(samples, "vehicle", 0, 3, seed_label=3)
+    b = baselines.evaluate_baselines(samples, part)
+    assert set(b) == set(baselines.TRAJECTORY_BASELINES + baselines.INTENT_BASELINES)
+    # the toy's future is v t + a t^2 / 2: constant acceleration is near exact, better than constant velocity
+    assert b["constant_acceleration"]["lon"]["rmse"] < 0.2 < b["constant_velocity"]["lon"]["rmse"]
+    assert b["constant_velocity"]["lat"]["rmse"] < 0.1
+    # intention is learnable from the last step: logistic regression beats the majority class
+    assert b["logistic_regression"]["intent"]["acc"] > 0.9 > b["majority"]["intent"]["acc"]
+    assert b["majority"]["class"] in ("LK", "LCL", "LCR")
+    assert b["ridge"]["lon"]["rmse"] < b["constant_velocity"]["lon"]["rmse"] * 5
+
+
+def test_missing_kinematic_features_is_an_input_error(samples):
+    part = dataset.partition(samples, "random", 0, 3, seed_label=3)
+    renamed = dataset.Samples(**{**samples.__dict__, "feature_names": np.char.add(samples.feature_names, "_x")})
+    with pytest.raises(InputError, match="kinematic baselines need the features"):
+        baselines.evaluate_baselines(renamed, part)
+
+
+def test_baselines_command_writes_json_and_skips_when_done(tmp_path, capsys):
+    make_samples(tmp_path / "samples_6s.npz", 6, n_vehicles=40, windows=4)
+    out = tmp_path / "runs" / "baselines_6s_random_f1.json"
+    args = argparse.Namespace(profile="smoke", duration=6, split="random", fold=1, data_dir=str(tmp_path), out=str(out))
+    assert baselines.command(args) == 0
+    r = json.loads(out.read_text())
+    assert r["run"] == {"kind": "baselines", "profile": "smoke", "duration": 6, "split": "random", "fold": 1}
+    assert r["data"]["n_test"] > 0
+    first = out.read_bytes()
+    assert baselines.command(args) == 0 and "done already" in capsys.readouterr().out
+    out.unlink()
+    assert baselines.command(args) == 0 and out.read_bytes() == first
+    with pytest.raises(InputError, match="fold 5 is not in 0..1"):
+        baselines.command(argparse.Namespace(**{**vars(args), "fold": 5, "out": str(tmp_path / "x.json")}))
+    assert profiles.SMOKE.folds == 2
