@@ -1,0 +1,357 @@
+"""CitySim trajectory CSV reader: validation, SI conversion, cache.
+
+CitySim (paper, DATASET: "the dataset supplies the vehicle center, head,
+tail, and bounding box vertices locations", 30 Hz) stores one row per vehicle
+and frame: ``frameNum``, ``carId``, points in pixels (``carCenterX`` ...),
+the same in feet (``...ft``), in degrees (``...Lat``/``...Lon``), ``speed``
+(mph), ``heading`` (degrees from north), ``course`` (degrees from the image x
+axis) and ``laneId``. Bounding-box vertices: 1 front-right, 2 rear-right,
+3 rear-left, 4 front-left.
+
+:func:`read_trajectories` returns the reader contract of docs/design.md
+(image metres with the origin top left and y down, m/s, seconds, sorted by
+``recording, car_id, frame``). Anything wrong with a file raises
+:class:`~replication.errors.InputError` naming the file, the 1-based line
+(the header is line 1) and the column. A validated file can be cached as an
+uncompressed ``.npz`` keyed by the file's size, modification time and header,
+so a second read of a 60-minute file is a memory copy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+
+from replication import config
+from replication.errors import InputError
+from replication.io import atomic_path
+
+READER_VERSION = 1
+LANE_FILE = "lane_markings.csv"
+
+INT_COLUMNS = {"frameNum": "frame", "carId": "car_id", "laneId": "lane_id"}
+FEET_COLUMNS = {
+    "carCenterXft": "x", "carCenterYft": "y",
+    "headXft": "head_x", "headYft": "head_y", "tailXft": "tail_x", "tailYft": "tail_y",
+    **{f"boundingBox{i}{a}ft": f"bb{i}_{a.lower()}" for i in range(1, 5) for a in ("X", "Y")},
+}
+OTHER_COLUMNS = {"speed": "speed", "heading": "heading", "course": "course",
+                 "carCenterLat": "lat", "carCenterLon": "lon"}
+REQUIRED_COLUMNS: tuple[str, ...] = tuple(INT_COLUMNS) + tuple(FEET_COLUMNS) + tuple(OTHER_COLUMNS)
+"""CitySim columns the reader needs (the others, e.g. pixels, are ignored)."""
+
+OUTPUT_COLUMNS: tuple[str, ...] = (
+    "recording", "car_id", "frame", "t", "x", "y", "head_x", "head_y", "tail_x", "tail_y",
+    *[f"bb{i}_{a}" for i in range(1, 5) for a in ("x", "y")],
+    "speed", "heading", "course", "lane_id", "lat", "lon")
+
+_CHUNK = 1 << 26
+
+
+def find_trajectory_files(source_dir: str | Path) -> list[Path]:
+    """Every ``*.csv`` in ``source_dir`` except ``lane_markings.csv``, sorted by name."""
+    d = Path(source_dir)
+    if not d.is_dir():
+        raise InputError("is not a directory", path=d,
+                         hint="give the folder that holds the CitySim trajectory CSVs and lane_markings.csv")
+    files = sorted(p for p in d.glob("*.csv") if p.name != LANE_FILE and p.is_file())
+    if not files:
+        raise InputError("holds no trajectory CSV (every *.csv except lane_markings.csv is one)", path=d,
+                         hint="put the CitySim trajectory files there, or run `tmmoe simulate --out DIR`")
+    return files
+
+
+# --- raw byte checks -----------------------------------------------------------
+def _line_of(path: Path, offset: int) -> int:
+    """1-based line number of byte ``offset``."""
+    count = 0
+    with open(path, "rb") as fh:
+        done = 0
+        while done < offset:
+            block = fh.read(min(_CHUNK, offset - done))
+            if not block:
+                break
+            count += block.count(b"\n")
+            done += len(block)
+    return count + 1
+
+
+def _read_line(path: Path, line: int) -> bytes:
+    with open(path, "rb") as fh:
+        for i, raw in enumerate(fh, start=1):
+            if i == line:
+                return raw
+    return b""
+
+
+def _check_bytes(path: Path, n_fields: int) -> None:
+    """One pass over the bytes: non-ASCII bytes (a numeric CSV has none; invalid
+    UTF-8 is reported as such) and the number of fields of every line."""
+    commas = newlines = 0
+    last = b"\n"
+    with open(path, "rb") as fh:
+        pos = 0
+        while True:
+            block = fh.read(_CHUNK)
+            if not block:
+                break
+            arr = np.frombuffer(block, dtype=np.uint8)
+            bad = np.flatnonzero(arr >= 128)
+            if bad.size:
+                offset = pos + int(bad[0])
+                line = _line_of(path, offset)
+                try:
+                    _read_line(path, line).decode("utf-8")
+                except UnicodeDecodeError:
+                    raise InputError(f"non-UTF-8 byte 0x{arr[bad[0]]:02x} at byte {offset}", path=path,
+                                     row=line, hint="the file is damaged or not a CitySim CSV; "
+                                     "re-export it as UTF-8 text") from None
+            commas += int(np.count_nonzero(arr == 44))
+            newlines += int(np.count_nonzero(arr == 10))
+            last = block[-1:]
+            pos += len(block)
+    lines = newlines + (last != b"\n")
+    if commas != (n_fields - 1) * lines:
+        _find_bad_field_count(path, n_fields)
+
+
+def _find_bad_field_count(path: Path, n_fields: int) -> None:
+    """The error path of :func:`_check_bytes`: the first line whose field count is wrong."""
+    with open(path, "rb") as fh:
+        for i, raw in enumerate(fh, start=1):
+            fields = raw.count(b",") + 1
+            if fields != n_fields:
+                if not raw.endswith(b"\n"):
+                    raise InputError(f"the last line is truncated ({fields} of {n_fields} fields, no line end)",
+                                     path=path, row=i, hint="the file was cut short (interrupted copy or "
+                                     "download); copy it again, or delete the incomplete last line")
+                what = "is blank" if not raw.strip() else f"has {fields} fields, the header has {n_fields}"
+                raise InputError(f"the line {what}", path=path, row=i, hint="fix or delete that line")
+
+
+def _read_header(path: Path) -> tuple[list[str], bytes]:
+    with open(path, "rb") as fh:
+        raw = fh.readline()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("the header has non-UTF-8 bytes", path=path, row=1,
+                         hint="the file is damaged or not a CitySim CSV") from None
+    names = [c.strip() for c in text.lstrip("\ufeff").rstrip("\r\n").split(",")]
+    return names, raw
+
+
+# --- parsing and validation ---------------------------------------------------
+def _parse(path: Path, names: list[str]) -> pd.DataFrame:
+    dtypes = {c: np.float64 for c in REQUIRED_COLUMNS}
+    try:
+        return pd.read_csv(path, usecols=list(REQUIRED_COLUMNS), dtype=dtypes, engine="c",
+                           skip_blank_lines=False, encoding="utf-8", low_memory=False)
+    except (ValueError, pd.errors.ParserError) as exc:
+        msg = str(exc)
+    # Locate the offending value: re-read as text (the error path only).
+    if "Expected" in msg and "fields" in msg:
+        # "Error tokenizing data. C error: Expected 48 fields in line 7, saw 49"
+        import re
+        m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", msg)
+        if m:
+            raise InputError(f"has {m.group(3)} fields, the header has {m.group(1)}", path=path,
+                             row=int(m.group(2)), hint="fix or delete that line")
+    text = pd.read_csv(path, usecols=list(REQUIRED_COLUMNS), dtype=str, engine="c",
+                       skip_blank_lines=False, keep_default_na=False, encoding="utf-8",
+                       encoding_errors="replace")
+    for col in REQUIRED_COLUMNS:
+        values = text[col]
+        num = pd.to_numeric(values, errors="coerce")
+        bad = np.flatnonzero(num.isna().to_numpy() & (values.str.strip() != "").to_numpy())
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(f"value {values.iloc[i]!r} is not a number", path=path, row=i + 2, column=col,
+                             hint="every CitySim column is numeric; fix or delete that line")
+    raise InputError(f"could not be parsed as CSV ({msg})", path=path, hint="check that it is a CitySim CSV")
+
+
+def _first(mask: np.ndarray) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
+
+
+def _validate(path: Path, df: pd.DataFrame) -> dict[str, np.ndarray]:
+    """Vectorised checks; returns the converted columns (file order)."""
+    n = len(df)
+    if n == 0:
+        raise InputError("has a header but no data rows", path=path, row=2,
+                         hint="a trajectory file needs at least one vehicle with two frames")
+    cols = {c: df[c].to_numpy(np.float64) for c in REQUIRED_COLUMNS}
+    for c in REQUIRED_COLUMNS:
+        i = _first(~np.isfinite(cols[c]))
+        if i is not None:
+            what = "is empty" if np.isnan(cols[c][i]) else f"is not finite ({cols[c][i]})"
+            raise InputError(f"the value {what}", path=path, row=i + 2, column=c,
+                             hint="every CitySim value must be a finite number; fix or delete that line")
+    ints = {}
+    for c in INT_COLUMNS:
+        v = cols[c]
+        i = _first((v != np.rint(v)) | (np.abs(v) > 2**53))
+        if i is not None:
+            raise InputError(f"value {v[i]} is not an integer", path=path, row=i + 2, column=c,
+                             hint=f"{c} counts frames/vehicles/lanes; fix that line")
+        ints[c] = v.astype(np.int64)
+    i = _first(ints["frameNum"] < 0)
+    if i is not None:
+        raise InputError(f"frame number {ints['frameNum'][i]} is negative", path=path, row=i + 2,
+                         column="frameNum", hint="frames count from 0 at 30 per second")
+    i = _first(cols["speed"] < 0)
+    if i is not None:
+        raise InputError(f"speed {cols['speed'][i]} mph is negative", path=path, row=i + 2, column="speed",
+                         hint="speed is the magnitude in mph; fix that line")
+    for c, lim in (("carCenterLat", 90.0), ("carCenterLon", 180.0)):
+        i = _first(np.abs(cols[c]) > lim)
+        if i is not None:
+            raise InputError(f"value {cols[c][i]} is outside +-{lim:g} degrees", path=path, row=i + 2, column=c,
+                             hint="latitude/longitude must be in degrees")
+
+    car, frame = ints["carId"], ints["frameNum"]
+    order = np.lexsort((np.arange(n), car))            # by car, file order within a car
+    c_s, f_s = car[order], frame[order]
+    same = c_s[1:] == c_s[:-1]
+    step = f_s[1:] - f_s[:-1]
+    i = _first(same & (step == 0))
+    if i is not None:
+        r0, r1 = sorted((int(order[i]), int(order[i + 1])))
+        raise InputError(f"car {c_s[i]} has frame {f_s[i]} twice (also on line {r0 + 2})", path=path,
+                         row=r1 + 2, column="frameNum", hint="each (carId, frameNum) must appear once; "
+                         "delete the duplicated line")
+    i = _first(same & (step < 0))
+    if i is not None:
+        row = int(order[i + 1])
+        raise InputError(f"car {c_s[i]}: frame {f_s[i + 1]} comes after frame {f_s[i]} (frames of a car "
+                         f"must increase down the file)", path=path, row=row + 2, column="frameNum",
+                         hint="sort the file by frameNum (CitySim files are in frame order)")
+    first = np.r_[True, ~same]
+    last = np.r_[~same, True]
+    i = _first(first & last)
+    if i is not None:
+        row = int(order[i])
+        raise InputError(f"car {c_s[i]} has a single frame", path=path, row=row + 2, column="carId",
+                         hint="a vehicle seen in one frame has no trajectory; delete that line")
+
+    out = {
+        "car_id": car, "frame": frame, "t": frame / float(config.FPS),
+        **{dst: cols[src] * config.FT_TO_M for src, dst in FEET_COLUMNS.items()},
+        "speed": cols["speed"] * config.MPH_TO_MS,
+        "heading": cols["heading"], "course": cols["course"],
+        "lane_id": ints["laneId"], "lat": cols["carCenterLat"], "lon": cols["carCenterLon"],
+    }
+    return out
+
+
+def _read_one(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise InputError("does not exist", path=path, hint="check the path")
+    size = path.stat().st_size
+    if size == 0:
+        raise InputError("is empty", path=path, row=1, hint="the file has no header and no rows; copy it again")
+    names, _ = _read_header(path)
+    missing = [c for c in REQUIRED_COLUMNS if c not in names]
+    if missing:
+        raise InputError(f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}", path=path,
+                         row=1, column=missing[0],
+                         hint="a CitySim trajectory file needs frameNum, carId, the ...ft point columns, "
+                         "speed, heading, course, laneId and carCenterLat/Lon")
+    dup = sorted({c for c in names if names.count(c) > 1})
+    if dup:
+        raise InputError(f"column {dup[0]} appears twice in the header", path=path, row=1, column=dup[0],
+                         hint="remove the duplicated column")
+    _check_bytes(path, len(names))
+    return _validate(path, _parse(path, names))
+
+
+# --- cache -------------------------------------------------------------------
+def _cache_key(path: Path) -> str:
+    st = path.stat()
+    _, header = _read_header(path)
+    return json.dumps({"version": READER_VERSION, "size": st.st_size, "mtime_ns": st.st_mtime_ns,
+                       "header": hashlib.sha256(header).hexdigest()}, sort_keys=True)
+
+
+def _cache_file(cache_dir: Path, path: Path) -> Path:
+    tag = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
+    return cache_dir / f"{path.stem}-{tag}.npz"
+
+
+def _load_cache(file: Path, key: str) -> dict[str, np.ndarray] | None:
+    if not file.is_file():
+        return None
+    try:
+        with np.load(file, allow_pickle=False) as z:
+            if "key" not in z.files or str(z["key"]) != key:
+                return None
+            data = {c: z[c] for c in OUTPUT_COLUMNS if c != "recording"}
+    except (OSError, ValueError, KeyError, EOFError):
+        return None         # a damaged or foreign cache is simply rebuilt
+    lengths = {len(v) for v in data.values()}
+    return data if len(lengths) == 1 else None
+
+
+def _save_cache(file: Path, key: str, data: dict[str, np.ndarray]) -> None:
+    with atomic_path(file) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, key=np.array(key), **data)
+
+
+# --- public ------------------------------------------------------------------
+def read_trajectories(paths: str | Path | Iterable[str | Path], cache_dir: str | Path | None = None
+                      ) -> pd.DataFrame:
+    """Read, validate and convert CitySim trajectory CSVs.
+
+    Args:
+        paths: one CSV or several; each file's stem is its ``recording``.
+        cache_dir: if given, a validated copy of each file is kept there as
+            ``<stem>-<hash>.npz`` and reused while the CSV's size,
+            modification time and header are unchanged.
+
+    Returns:
+        DataFrame with :data:`OUTPUT_COLUMNS` (docs/design.md, "Reader
+        output"): ``x, y, head_*, tail_*, bb*`` in image metres (y down),
+        ``t = frame / 30`` s, ``speed`` m/s, ``heading``/``course`` degrees,
+        ``lat``/``lon`` degrees; sorted by ``recording, car_id, frame``.
+
+    Raises:
+        InputError: naming file, line and column of the first problem.
+    """
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise InputError("no trajectory file given", hint="pass at least one CitySim CSV")
+    stems = [p.stem for p in paths]
+    dup = sorted({s for s in stems if stems.count(s) > 1})
+    if dup:
+        raise InputError(f"two files share the recording name '{dup[0]}'", path=paths[stems.index(dup[0])],
+                         hint="recordings are named by file stem; rename one of them")
+    frames = []
+    for path in paths:
+        data = None
+        if cache_dir is not None and path.is_file():
+            key = _cache_key(path)
+            file = _cache_file(Path(cache_dir), path)
+            data = _load_cache(file, key)
+        if data is None:
+            data = _read_one(path)
+            if cache_dir is not None:
+                _save_cache(file, key, data)
+        df = pd.DataFrame(data)
+        df.insert(0, "recording", path.stem)
+        frames.append(df)
+    out = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    order = np.lexsort((out["frame"].to_numpy(), out["car_id"].to_numpy(),
+                        pd.factorize(out["recording"], sort=True)[0]))
+    out = out.iloc[order].reset_index(drop=True)
+    return out[list(OUTPUT_COLUMNS)]

@@ -1,0 +1,254 @@
+"""Lane-marking input: ``lane_markings.csv`` reader and the opt-in CitySim ``.npy`` converter.
+
+The paper (Data Processing): "the position of each lane marking was
+represented by extracting 8 to 10 points, manually selected from the
+provided images. It is important to acknowledge that there may be inherent
+errors or uncertainties in the accuracy of these points." This package keeps
+those points in a plain CSV, ``lineId,x_ft,y_ft`` (image feet, origin top
+left, y down, like CitySim's ``...ft`` columns), one row per picked point.
+:func:`read_lane_markings` validates it and returns metres.
+
+CitySim itself ships lane geometry per site as a pickled NumPy object array.
+Unpickling runs code stored in the file, so ``tmmoe convert-lanes IN.npy
+OUT.csv`` refuses to do it unless ``--allow-pickle`` is given. Assumed
+structure (the public CitySim documentation does not describe the file):
+a sequence (object array, list or dict values) of lane polygons, each an
+``(N, 2)`` array of image points outlining one lane; pixels by default
+(``--px-per-ft`` converts), feet with ``--units ft``. A plain numeric
+``(K, N, 2)`` array loads without pickle and is accepted without the flag.
+Each polygon's two long sides become marking lines; sides shared by
+neighbouring lanes (closer than ``MERGE_TOL_M``) are merged; every line is
+resampled to ``--points`` points (8 to 10, as in the paper).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from replication import config
+from replication.errors import InputError
+from replication.io import write_csv
+
+COLUMNS = ("lineId", "x_ft", "y_ft")
+MIN_POINTS_PER_LINE = 3
+"""A line through 2 points is fully defined by them, so one mis-picked point
+would bend the whole marking; 3 is the least that lets the paper's moving
+average over the projected points (Fig. 6b-c) reduce a picking error."""
+MIN_LINES = 4
+"""The edges of one carriageway plus its dividers: 4 lines for the paper's 3
+lanes per direction. The reconstruction projects every line onto the
+outermost one by multiples of the lane width, so it needs one complete
+carriageway at least."""
+MERGE_TOL_M = 0.75
+
+
+def read_lane_markings(path: str | Path) -> pd.DataFrame:
+    """Read and validate ``lane_markings.csv``.
+
+    Args:
+        path: CSV with columns ``lineId,x_ft,y_ft`` (extra columns are ignored).
+
+    Returns:
+        DataFrame ``line_id`` (str), ``x``, ``y`` (image metres, y down), in
+        file order.
+
+    Raises:
+        InputError: naming file, line (the header is line 1) and column.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("does not exist", path=path,
+                         hint="put lane_markings.csv (lineId,x_ft,y_ft) beside the trajectory CSVs")
+    raw = path.read_bytes()
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise InputError(f"non-UTF-8 byte 0x{raw[exc.start]:02x}", path=path, row=line,
+                         hint="save the file as UTF-8 text") from None
+    if not raw.strip():
+        raise InputError("is empty", path=path, row=1, hint="write the header lineId,x_ft,y_ft and one row per point")
+    try:
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, skip_blank_lines=False, encoding="utf-8")
+    except pd.errors.ParserError as exc:
+        raise InputError(f"is not a valid CSV ({str(exc).splitlines()[-1]})", path=path,
+                         hint="one row per point: lineId,x_ft,y_ft") from None
+    df.columns = [str(c).strip() for c in df.columns]
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise InputError(f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}", path=path,
+                         row=1, column=missing[0], hint="the header must be lineId,x_ft,y_ft")
+    ids = df["lineId"].str.strip()
+    i = np.flatnonzero((ids == "").to_numpy())
+    if i.size:
+        raise InputError("the line id is empty", path=path, row=int(i[0]) + 2, column="lineId",
+                         hint="every point names the marking it belongs to")
+    xy = {}
+    for c in ("x_ft", "y_ft"):
+        text = df[c].str.strip()
+        num = pd.to_numeric(text, errors="coerce").to_numpy(np.float64)
+        bad = np.flatnonzero(~np.isfinite(num))
+        if bad.size:
+            k = int(bad[0])
+            what = "is empty" if text.iloc[k] == "" else f"{text.iloc[k]!r} is not a finite number"
+            raise InputError(f"the value {what}", path=path, row=k + 2, column=c,
+                             hint="coordinates are image feet, like CitySim's ...ft columns")
+        xy[c] = num
+    counts = ids.value_counts(sort=False)
+    few = counts[counts < MIN_POINTS_PER_LINE]
+    if len(few):
+        name = str(few.index[0])
+        row = int(np.flatnonzero((ids == name).to_numpy())[0]) + 2
+        raise InputError(f"line '{name}' has {int(few.iloc[0])} point(s), at least {MIN_POINTS_PER_LINE} "
+                         f"are needed (one mis-picked point would otherwise define the line)",
+                         path=path, row=row, column="lineId", hint="pick 8 to 10 points along every marking")
+    if len(counts) < MIN_LINES:
+        raise InputError(f"has {len(counts)} marking line(s), at least {MIN_LINES} are needed (both edges "
+                         f"and the dividers of one carriageway)", path=path, column="lineId",
+                         hint="add every road edge and lane divider")
+    return pd.DataFrame({"line_id": ids.to_numpy(dtype=str),
+                         "x": xy["x_ft"] * config.FT_TO_M, "y": xy["y_ft"] * config.FT_TO_M})
+
+
+# --- converter from CitySim's lane .npy -------------------------------------------
+def _load_polygons(path: Path, allow_pickle: bool) -> list[np.ndarray]:
+    if not path.is_file():
+        raise InputError("does not exist", path=path, hint="give the CitySim lane .npy file")
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic != b"\x93NUMPY" and not magic.startswith(b"\x80"):
+        raise InputError("is not a NumPy .npy file (no .npy or pickle header)", path=path,
+                         hint="give the lane file from the CitySim download")
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except ValueError as exc:
+        if "pickle" not in str(exc).lower():
+            raise InputError(f"is not a NumPy .npy file ({exc})", path=path) from None
+        if not allow_pickle:
+            raise InputError("holds a pickled object array; loading a pickle runs code stored in the file",
+                             path=path, hint="rerun with --allow-pickle if you trust where the file comes "
+                             "from (e.g. the CitySim download)") from None
+        try:
+            arr = np.load(path, allow_pickle=True)
+        except Exception as exc:  # unpickling can fail in any way the file dictates
+            raise InputError(f"could not be unpickled ({type(exc).__name__}: {exc})", path=path) from None
+    except (OSError, EOFError) as exc:
+        raise InputError(f"is not a NumPy .npy file ({exc})", path=path) from None
+    if arr.dtype == object and arr.ndim == 0:
+        arr = arr.item()
+    items = list(arr.values()) if isinstance(arr, dict) else list(arr)
+    polygons = []
+    for k, item in enumerate(items):
+        try:
+            poly = np.asarray(item, dtype=np.float64).reshape(-1, 2)
+        except (TypeError, ValueError):
+            raise InputError(f"lane {k} is not an (N, 2) array of points", path=path,
+                             hint="expected a sequence of lane polygons, each (N, 2) image points") from None
+        if len(poly) < 4 or not np.isfinite(poly).all():
+            raise InputError(f"lane {k} has {len(poly)} points or non-finite values; a lane outline needs "
+                             "at least 4 finite points", path=path)
+        polygons.append(poly)
+    if not polygons:
+        raise InputError("holds no lane polygon", path=path)
+    return polygons
+
+
+def _sides(poly: np.ndarray, axis: np.ndarray) -> list[np.ndarray]:
+    """The two long sides of a lane outline: the ring cut at its extremes along ``axis``."""
+    s = poly @ axis
+    a, b = int(np.argmin(s)), int(np.argmax(s))
+    ring = np.r_[poly, poly]
+    i0, i1 = min(a, b), max(a, b)
+    one = poly[i0:i1 + 1]
+    other = ring[i1 + 1:i0 + len(poly)]          # both extremes already belong to `one`
+    return [one, other] if len(other) >= 2 else [one]
+
+
+def polygons_to_markings(polygons: list[np.ndarray], points: int = 10) -> pd.DataFrame:
+    """Marking lines (``lineId,x_ft,y_ft``) from lane outlines given in image feet.
+
+    Lines are numbered from 1 in order of their lateral position (image top
+    first for a roughly horizontal road).
+    """
+    allp = np.concatenate(polygons)
+    centre = allp.mean(axis=0)
+    _, _, vt = np.linalg.svd(allp - centre, full_matrices=False)
+    axis = vt[0] if abs(vt[0][0]) >= abs(vt[0][1]) else vt[0]
+    if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):
+        axis = -axis
+    normal = np.array([-axis[1], axis[0]])
+    if normal[1] < 0:
+        normal = -normal                          # offsets grow down the image
+    sides = []
+    for poly in polygons:
+        for side in _sides(poly, axis):
+            s = (side - centre) @ axis
+            d = (side - centre) @ normal
+            order = np.argsort(s)
+            sides.append((s[order], d[order]))
+    tol_ft = MERGE_TOL_M / config.FT_TO_M
+    sides.sort(key=lambda sd: float(np.mean(sd[1])))
+    groups: list[list] = []
+    for s, d in sides:
+        if groups and abs(np.mean(d) - np.mean(groups[-1][-1][1])) < tol_ft:
+            groups[-1].append((s, d))
+        else:
+            groups.append([(s, d)])
+    rows = []
+    for k, group in enumerate(groups, start=1):
+        lo = max(float(g[0][0]) for g in group)
+        hi = min(float(g[0][-1]) for g in group)
+        if hi <= lo:
+            lo = min(float(g[0][0]) for g in group)
+            hi = max(float(g[0][-1]) for g in group)
+        ss = np.linspace(lo, hi, points)
+        dd = np.mean([np.interp(ss, g[0], g[1]) for g in group], axis=0)
+        xy = centre + np.outer(ss, axis) + np.outer(dd, normal)
+        rows += [(str(k), round(float(x), 3), round(float(y), 3)) for x, y in xy]
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def convert_lanes(src: str | Path, dst: str | Path, allow_pickle: bool = False, units: str = "px",
+                  px_per_ft: float | None = None, points: int = 10) -> pd.DataFrame:
+    """CitySim lane ``.npy`` -> ``lane_markings.csv`` (written atomically, then validated)."""
+    src, dst = Path(src), Path(dst)
+    if not 8 <= points <= 10:
+        raise InputError(f"--points {points} is outside 8..10", column="--points",
+                         hint="the paper's markings have 8 to 10 points each")
+    if units not in ("px", "ft"):
+        raise InputError(f"--units {units!r} must be px or ft", column="--units")
+    if units == "px" and not (px_per_ft and px_per_ft > 0):
+        raise InputError("--px-per-ft is required for pixel polygons", column="--px-per-ft",
+                         hint="give the site's scale (CitySim: carCenterX / carCenterXft of any row), "
+                         "or --units ft")
+    polygons = _load_polygons(src, allow_pickle)
+    if units == "px":
+        polygons = [p / px_per_ft for p in polygons]
+    markings = polygons_to_markings(polygons, points=points)
+    if markings["lineId"].nunique() < MIN_LINES:
+        raise InputError(f"gives {markings['lineId'].nunique()} marking line(s), at least {MIN_LINES} are "
+                         "needed", path=src, hint="check that the file holds every lane of the site")
+    write_csv(dst, markings)
+    read_lane_markings(dst)
+    return markings
+
+
+def configure_parser(parser) -> None:
+    parser.add_argument("src", metavar="IN.npy", help="CitySim lane file (pickled object array of lane polygons)")
+    parser.add_argument("dst", metavar="OUT.csv", help="lane_markings.csv to write")
+    parser.add_argument("--allow-pickle", action="store_true",
+                        help="allow unpickling IN.npy (runs code from the file: only for trusted files)")
+    parser.add_argument("--units", choices=("px", "ft"), default="px", help="units of the polygons (default px)")
+    parser.add_argument("--px-per-ft", type=float, default=None,
+                        help="pixels per foot of the site, for --units px")
+    parser.add_argument("--points", type=int, default=10, help="points per marking line, 8..10 (default 10)")
+
+
+def command(args) -> int:
+    markings = convert_lanes(args.src, args.dst, allow_pickle=args.allow_pickle, units=args.units,
+                             px_per_ft=args.px_per_ft, points=args.points)
+    print(f"convert-lanes: {markings['lineId'].nunique()} marking lines -> {args.dst}")
+    return 0
