@@ -73,15 +73,18 @@ def test_paper_rule_uses_image_frame_velocity():
     assert steps_k.loc[steps_k.car_id == 3, "v_img_right"].mean() == pytest.approx(25 * 8 / 680, abs=0.01)
 
 
-def test_multiple_changes_and_censored_changes_are_not_selected():
+def test_multiple_and_censored_changes_are_not_selected_unfinished_ones_are():
     t = np.arange(0, 27, 1 / 30)
     twice = lane_change_profile(t, 5.0, 4.0, 0.5 * W, +1) + lane_change_profile(t, 15.0, 4.0, 0.0, +1)
     early = lane_change_profile(t, -1.0, 3.0, 0.5 * W, +1)       # already changing when it appears
+    late = lane_change_profile(t, 24.0, 4.0, 0.5 * W, +1)        # leaves the image during its LCE
     got, _ = _process([vehicle(1, t, 10 + 25 * t, twice), vehicle(2, t, 10 + 25 * t, early),
-                       vehicle(3, t, 10 + 25 * t, np.full_like(t, 0.5 * W))])
+                       vehicle(3, t, 10 + 25 * t, np.full_like(t, 0.5 * W)), vehicle(4, t, 10 + 25 * t, late)])
     assert got.loc[1, "kind"] == "multiple"
     assert got.loc[2, "kind"] == "censored"
     assert got.loc[3, "kind"] == "LK"
+    assert got.loc[4, "kind"] == "LCL" and np.isnan(got.loc[4, "lce_end_s"])
+    assert got.loc[4, "lcd_start_s"] < got.loc[4, "lce_start_s"] < 27
 
 
 def test_lcd_starts_at_last_crossing_before_lce():

@@ -14,8 +14,9 @@ For each car (10 Hz road-frame steps, lanes counted from the right edge):
   corner (1 front-right or 4 front-left) is on or beyond the boundary, and it
   ends at the first step from the crossing on at which both rear corners
   (2, 3) are beyond it. A change whose run begins at the car's first step (it
-  entered the image mid-change) or whose end is never observed is censored and
-  not selected.
+  entered the image mid-change) is censored and not selected; a change whose
+  end is not observed (the car leaves the image during its LCE) is kept, with
+  an empty LCE end.
 * **LCD** (decision) starts at the *last* rising crossing, before the LCE
   start, of a lateral-velocity threshold towards the target side, and ends at
   the LCE start. ``lcd_rule="literature"`` (default; paper refs 48, 49): lateral
@@ -70,7 +71,8 @@ def lane_change_times(t: np.ndarray, lane: np.ndarray, d_bb: np.ndarray, lane_wi
     Returns:
         dict with ``kind`` in {"LK", "LCL", "LCR", "multiple", "censored"},
         ``from_lane``, ``to_lane`` (0-based) and, for LCL/LCR, the indices
-        ``i_lcd, i_lce, i_end`` and times ``lcd_start_s, lce_start_s, lce_end_s``.
+        ``i_lcd, i_lce, i_end`` and times ``lcd_start_s, lce_start_s, lce_end_s``
+        (``i_end`` None and ``lce_end_s`` NaN when the car leaves before the LCE ends).
     """
     change = np.flatnonzero(lane[1:] != lane[:-1]) + 1
     out = {"kind": "LK", "from_lane": int(lane[0]), "to_lane": int(lane[-1])}
@@ -88,11 +90,11 @@ def lane_change_times(t: np.ndarray, lane: np.ndarray, d_bb: np.ndarray, lane_wi
     i_lce = i_cross
     while i_lce > 0 and front_in[i_lce - 1]:
         i_lce -= 1
-    after = np.flatnonzero(rear_in[i_cross:])
-    if i_lce == 0 or not front_in[i_cross] or len(after) == 0:
+    if i_lce == 0 or not front_in[i_cross]:
         out["kind"] = "censored"
         return out
-    i_end = i_cross + int(after[0])
+    after = np.flatnonzero(rear_in[i_cross:])
+    i_end = i_cross + int(after[0]) if len(after) else None
     if lcd_rule == "literature":
         cond = side * v_lat > LITERATURE_THRESHOLD
     elif lcd_rule == "paper":
@@ -102,7 +104,8 @@ def lane_change_times(t: np.ndarray, lane: np.ndarray, d_bb: np.ndarray, lane_wi
                          hint=f"use one of {', '.join(LCD_RULES)}")
     i_lcd = _last_rising_run_start(cond, i_lce)
     out.update(kind="LCL" if side > 0 else "LCR", i_lcd=i_lcd, i_lce=i_lce, i_end=i_end,
-               lcd_start_s=float(t[i_lcd]), lce_start_s=float(t[i_lce]), lce_end_s=float(t[i_end]))
+               lcd_start_s=float(t[i_lcd]), lce_start_s=float(t[i_lce]),
+               lce_end_s=float(t[i_end]) if i_end is not None else float("nan"))
     return out
 
 
@@ -158,7 +161,8 @@ def select_vehicles(candidates: pd.DataFrame, n_lane_keepers: int = config.PAPER
 
     Returns:
         ``events.csv`` rows (:data:`EVENT_COLUMNS`): lanes are 1-based from the
-        right edge in the driving direction; times are empty for LK.
+        right edge in the driving direction; times are empty for LK, and
+        ``lce_end_s`` is empty for a change still under way when the car leaves.
     """
     changers = candidates[candidates["kind"].isin(["LCL", "LCR"])]
     keepers = candidates[candidates["kind"] == "LK"].sort_values(["recording", "car_id"])
