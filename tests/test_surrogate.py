@@ -143,7 +143,7 @@ def test_small_run_schema_and_realism(sim2):
     steps, spans = [], []
     for car in changers[changers > 1].index:
         g = tracks[tracks["car_id"] == car]
-        lateral = -g["x"].to_numpy() * math.sin(th) + g["y"].to_numpy() * math.cos(th)
+        lateral = g["x"].to_numpy() * math.sin(th) + g["y"].to_numpy() * math.cos(th)
         steps.append(np.abs(np.diff(lateral)).max())
         spans.append(np.ptp(lateral))
     assert max(steps) < 0.3

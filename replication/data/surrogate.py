@@ -94,7 +94,7 @@ DEMAND_VPH = {"eb": 2850.0, "wb": 2700.0}   # both directions 5,550 veh/h enteri
 WARMUP_S = 150.0                 # simulated before frame 0 so the road is full at frame 0
 STEP_S = 0.033                   # SUMO's millisecond clock cannot hold 1/30 s exactly
 LANECHANGE_DURATION_S = 5.6      # global continuous-lane-change switch; per type via maxSpeedLat
-DEPART_LANE_SHARES = (0.22, 0.35, 0.43)   # entry lanes, SUMO order: right, middle, left (median)
+DEPART_LANE_SHARES = (0.24, 0.35, 0.41)   # entry lanes, SUMO order: right, middle, left (median)
 
 # (id, probability, length m, width m, maxSpeed m/s, speedFactor, maxSpeedLat m/s, accel, decel, tau)
 VEHICLE_TYPES: tuple[dict, ...] = (
@@ -146,8 +146,14 @@ def _sumo_env() -> dict:
 
 # --- geometry ----------------------------------------------------------------
 def tilt_rad() -> float:
-    """Road axis angle in the image: the lines drift 8 m across the 680 m."""
-    return math.asin(config.PAPER["lane_line_drift_m"] / SEGMENT_M)
+    """Road axis angle in the image: the lines drift 8 m across the 680 m.
+
+    Negative: the road descends to the right of the image (Y grows with X),
+    so that a lane keeper of *either* direction drifts towards its own right
+    in image y at about 8 m / 26 s = 0.3 m/s, the situation behind the paper's
+    "v_y exceeding 0.3m/s, which indicates the LCD to the right".
+    """
+    return -math.asin(config.PAPER["lane_line_drift_m"] / SEGMENT_M)
 
 
 def image_size_m() -> tuple[float, float]:
