@@ -92,3 +92,24 @@ def test_lcd_stride_adds_every_step_inside_the_lcd_stage():
     inside = dense[(t[dense] >= 10.0) & (t[dense] < 12.0)]
     assert len(inside) == 20 and np.all(np.diff(inside) == 1)
     assert np.all(np.diff(dense[t[dense] < 10.0]) == 10)
+
+
+@pytest.mark.slow
+def test_tmmoe_data_on_a_small_surrogate(tmp_path, capsys):
+    pytest.importorskip("replication.data.surrogate")
+    sim, out = tmp_path / "sim", tmp_path / "data"
+    assert cli.main(["simulate", "--out", str(sim), "--minutes", "2"]) == 0
+    assert cli.main(["data", "--source", str(sim), "--data-dir", str(out)]) == 0
+    rep = json.loads((out / "data_report.json").read_text())["processing"]
+    assert set(rep["carriageways"]) == {"+x", "-x"}
+    assert all(c["lanes"] == 3 for c in rep["carriageways"].values())
+    assert rep["vehicles"]["lane_changers"] > 0
+    assert 0.5 < rep["durations_s"]["lcd"]["mean"] < 4.0 and 1.0 < rep["durations_s"]["lce"]["mean"] < 6.0
+    ev = pd.read_csv(out / "events.csv")
+    for d in (3, 6, 9):
+        with np.load(out / f"samples_{d}s.npz", allow_pickle=False) as z:
+            assert len(z["X"]) > 0 and np.isfinite(z["X"]).all()
+            lc = ev.set_index(["recording", "carId"])
+            for rec, car, t_end in zip(z["recording"][:200], z["car_id"][:200], z["t_end"][:200]):
+                e = lc.loc[(rec, car)]
+                assert e["intention"] == "LK" or t_end < e["lce_start_s"]
