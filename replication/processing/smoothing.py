@@ -76,13 +76,12 @@ def _longest_piece(steps: pd.DataFrame, step: int) -> pd.DataFrame:
     new_piece = np.ones(len(steps), bool)
     new_piece[1:] = (car[1:] != car[:-1]) | (fr[1:] - fr[:-1] != step)
     piece = np.cumsum(new_piece)
-    sizes = np.bincount(piece)
-    best = pd.Series(sizes[piece]).groupby(car).transform("max").to_numpy()
-    # first piece of maximal size per car
-    first_best = pd.Series(np.where(sizes[piece] == best, piece, np.iinfo(np.int64).max)) \
+    size = np.bincount(piece)[piece]
+    best = pd.Series(size).groupby(car).transform("max").to_numpy()
+    # the first piece of maximal size of each car
+    first_best = pd.Series(np.where(size == best, piece, np.iinfo(np.int64).max)) \
         .groupby(car).transform("min").to_numpy()
-    cols = [c for c in steps.columns]
-    return steps.loc[piece == first_best, cols].reset_index(drop=True)
+    return steps[piece == first_best].reset_index(drop=True)
 
 
 def derivative(values: np.ndarray, car: np.ndarray, dt: float) -> np.ndarray:
