@@ -270,9 +270,8 @@ def test_fused_recurrence_builds_and_round_trips(tmp_path):
 
 @pytest.mark.skipif(not HAS_FUSED, reason="replication.models.fused is not present")
 def test_fused_and_separate_recurrences_compute_the_same_function():
-    x, y = toy_data(8, SHORT, 4, label="convert")
-    separate = build_tmmoe((SHORT, 4), recurrence="separate", **TINY)
-    make_trainer(separate).fit(x, y, batch_size=8, epochs=1, verbose=0)
+    x, _ = toy_data(8, SHORT, 4, label="convert")
+    separate = build_tmmoe((SHORT, 4), recurrence="separate", **TINY)  # random, distinct weights per LSTM
     fused = convert_recurrence(separate, "fused")
     back = convert_recurrence(fused, "separate")
     assert (fused.recurrence, back.recurrence) == ("fused", "separate")
@@ -280,3 +279,13 @@ def test_fused_and_separate_recurrences_compute_the_same_function():
     for other in (fused, back):
         for task, value in other.predict(x, verbose=0).items():
             np.testing.assert_allclose(value, reference[task], rtol=1e-5, atol=1e-5)
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    from replication.models import experts, loss, lstm, mixing, tmmoe
+
+    for module in (experts, mixing, tmmoe, lstm, loss):
+        result = doctest.testmod(module, extraglobs={"keras": keras}, optionflags=doctest.ELLIPSIS)
+        assert result.attempted > 0 and result.failed == 0, (module.__name__, result)

@@ -62,7 +62,7 @@ class StackExperts(keras.layers.Layer):
 
     Example:
     >>> a, b = keras.ops.ones((2, 4)), keras.ops.zeros((2, 4))
-    >>> StackExperts()([a, b]).shape
+    >>> tuple(StackExperts()([a, b]).shape)
     (2, 2, 4)
     """
 

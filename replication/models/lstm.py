@@ -31,7 +31,7 @@ class LSTMBaseline(keras.Model):
 
     Example:
     >>> model = LSTMBaseline(timesteps=60, features=8)
-    >>> model(keras.ops.zeros((2, 60, 8)))["lon"].shape
+    >>> tuple(model(keras.ops.zeros((2, 60, 8)))["lon"].shape)
     (2, 30)
     """
 

@@ -22,7 +22,7 @@ class ExpertMixture(keras.layers.Layer):
     Example:
     >>> experts = keras.ops.ones((2, 12, 64))
     >>> gate = keras.ops.full((2, 12), 1 / 12)
-    >>> ExpertMixture()([experts, gate]).shape
+    >>> tuple(ExpertMixture()([experts, gate]).shape)
     (2, 64)
     """
 

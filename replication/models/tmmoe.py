@@ -95,7 +95,7 @@ class TMMOE(keras.Model):
 
     Example:
     >>> model = TMMOE(timesteps=60, features=8)
-    >>> {k: v.shape for k, v in model(keras.ops.zeros((2, 60, 8))).items()}
+    >>> {k: tuple(v.shape) for k, v in model(keras.ops.zeros((2, 60, 8))).items()}
     {'intent': (2, 3), 'lon': (2, 30), 'lat': (2, 30)}
     """
 
