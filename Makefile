@@ -74,6 +74,51 @@ $(DATA_DIR)/.done: $(SOURCE_DEP) $(STAMP) $(wildcard replication/processing/*.py
 
 $(SAMPLES) $(DATA_DIR)/events.csv: $(DATA_DIR)/.done
 
+# ---------------------------------------------------------------- runs and tables
+# One result file per (model, D, split, fold) run and per (D, split, fold) of
+# the baselines, in $(RESULTS_DIR)/runs/. The run list depends on the profile
+# (replication/experiments/profiles.py), so it is generated as a make fragment.
+# A finished run's file is never redone; an interrupted run resumes from its
+# checkpoint; `make -j N table1` runs N at a time (default JOBS, one core each).
+JOBS         ?= $(shell nproc 2>/dev/null || echo 2)
+RUNS_MK      := $(RESULTS_DIR)/.runs-$(PROFILE).mk
+RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
+                $(filter-out %/tables.py %/plan.py,$(wildcard replication/experiments/*.py))
+TABLE_DEPS   := $(STAMP) replication/experiments/tables.py replication/experiments/plan.py
+NO_RUN_GOALS := help install clean distclean test test-all surrogate data
+# the jobs of `make table1`: the user's -j if given, else -j $(JOBS)
+PARALLEL     = case " $$MAKEFLAGS " in *" -j"*|*jobserver*) ;; *) par="-j $(JOBS)" ;; esac
+
+ifneq ($(filter-out $(NO_RUN_GOALS),$(or $(MAKECMDGOALS),$(.DEFAULT_GOAL))),)
+include $(RUNS_MK)
+endif
+
+$(RUNS_MK): replication/experiments/profiles.py replication/experiments/plan.py $(STAMP)
+	@mkdir -p $(@D)
+	$(PY) -m replication.experiments.plan --profile $(PROFILE) > $@.tmp && mv $@.tmp $@
+
+$(RESULTS_DIR)/table1.csv $(RESULTS_DIR)/table1.md &: $(RUNS_TABLE1) $(RUNS_BASELINES) $(TABLE_DEPS)
+	$(TMMOE) table1 --profile $(PROFILE) --results-dir $(RESULTS_DIR) --quiet
+
+$(RESULTS_DIR)/table2.csv $(RESULTS_DIR)/table2.md &: $(RUNS_TABLE2) $(TABLE_DEPS)
+	$(TMMOE) table2 --profile $(PROFILE) --results-dir $(RESULTS_DIR) --quiet
+
+.PHONY: runs baselines table1 table2 tables
+runs: $(RUNS_TABLE1) $(RUNS_TABLE2) ## train and evaluate every model run of the profile (RESULTS_DIR/runs/)
+baselines: $(RUNS_BASELINES) ## constant velocity/acceleration, ridge, majority class, logistic regression
+
+table1: ## Table 1 (TMMOE, LSTM, baselines; random and vehicle split) -> RESULTS_DIR/table1.{csv,md}, printed
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
+	@cat $(RESULTS_DIR)/table1.md
+
+table2: ## Table 2 (TMMOE at 6 s without coupling degree / conflict indicators) -> RESULTS_DIR/table2.{csv,md}
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table2.md
+	@cat $(RESULTS_DIR)/table2.md
+
+tables: ## Table 1 and Table 2 (one parallel make)
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
+	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
+
 # ---------------------------------------------------------------- tests
 .PHONY: test test-all
 test: $(STAMP) ## run the test suite (a few minutes on 2 cores; excludes -m slow)

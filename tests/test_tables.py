@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import pandas as pd
 import pytest
@@ -11,7 +12,8 @@ from protocol_fixtures import write_fake_runs
 from replication.errors import InputError
 from replication.experiments import plan, profiles, tables
 
-P = profiles.SMOKE  # 2 folds, D = 3, 6, 9, both splits
+# the smoke profile widened to the full table layout: 2 folds, D = 3, 6, 9, both splits everywhere
+P = dataclasses.replace(profiles.SMOKE, durations=(3, 6, 9), table2_splits=("random", "vehicle"))
 
 
 def model_value(spec):
@@ -33,7 +35,8 @@ def baseline_value(name, spec):
 
 
 @pytest.fixture()
-def results(tmp_path):
+def results(tmp_path, monkeypatch):
+    monkeypatch.setitem(profiles.PROFILES, "smoke", P)
     write_fake_runs(tmp_path, P, model_value, baseline_value)
     return tmp_path
 

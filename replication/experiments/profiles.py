@@ -45,7 +45,9 @@ class Profile:
         durations: input lengths D in s. Paper, Performance Evaluation:
             "D = 3s, 6s, 9s".
         table2_splits: splits for the Table 2 feature-removal runs (D = 6 s).
-        tmmoe_kwargs: extra keyword arguments for ``build_tmmoe``.
+        tmmoe_kwargs: extra keyword arguments for ``build_tmmoe`` (empty: the
+            paper's sizes, Experimental Details).
+        lstm_kwargs: extra keyword arguments for ``build_lstm``.
         threads: TensorFlow intra-/inter-op threads per run (fixed, so that a
             run's numbers do not depend on ``make -j``).
     """
@@ -63,11 +65,13 @@ class Profile:
     durations: tuple[int, ...] = (3, 6, 9)
     table2_splits: tuple[str, ...] = SPLITS
     tmmoe_kwargs: tuple[tuple[str, object], ...] = ()
+    lstm_kwargs: tuple[tuple[str, object], ...] = ()
     threads: int = 1
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["tmmoe_kwargs"] = dict(self.tmmoe_kwargs)
+        d["lstm_kwargs"] = dict(self.lstm_kwargs)
         return d
 
 
@@ -87,22 +91,26 @@ all samples; the vehicle-level split is run beside it.
 FAST = Profile(
     name="fast",
     folds=3,
-    epochs=40,
+    epochs=30,
     batch_size=64,
-    patience=6,
-    window_stride=3,
+    patience=5,
+    window_stride=20,
+    max_samples=1500,
+    table2_splits=("vehicle",),
 )
-"""The default of ``make table1``: <= 30 min on two CPU cores including the data.
+"""The default of ``make table1``: a reduced protocol for two CPU cores.
 
-Changes versus the paper (everything else is the paper's protocol):
+Changes versus the paper (everything else is the paper's protocol, including
+the models' sizes):
 
 * 3 folds instead of 10 (mean and sd over 3 fold models);
-* early stopping on the validation fold (patience 6, best weights restored)
-  with at most 40 epochs instead of a fixed 200;
+* early stopping on the validation fold (patience 5, best weights restored)
+  with at most 30 epochs instead of a fixed 200;
 * batch 64 instead of 256 (more updates per epoch on the smaller data);
-* every 3rd window of each vehicle (0.3 s between window ends at 10 Hz
-  sampling of the processed windows) instead of all windows;
-* TMMOE with the fused expert recurrence (same model, faster kernel).
+* every 20th window of each vehicle, counted back from its last window (for
+  a lane changer the one just before the LCE), then a seeded subset of at most
+  1500 windows per D, instead of all windows;
+* Table 2 on the vehicle-level split only (Table 1 has both splits).
 
     make table1                    # results/table1.{csv,md}
 """
@@ -114,11 +122,16 @@ SMOKE = Profile(
     batch_size=64,
     patience=None,
     window_stride=2,
-    max_samples=480,
-    durations=(3, 6, 9),
+    max_samples=360,
+    durations=(6,),
+    table2_splits=("vehicle",),
+    tmmoe_kwargs=(("num_experts", 2), ("expert_units", 8), ("tcn_filters", 8), ("tower_units", 8)),
+    lstm_kwargs=(("encoder_units", 8), ("tower_units", 8)),
 )
-"""A plumbing check (<= 2 min): 2 folds, 2 epochs, 480 windows per D.
-Its numbers mean nothing; it exercises every path of ``make table1``.
+"""A plumbing check, used by the tests: D = 6 s only, 2 folds, 2 epochs, at
+most 360 windows, toy widths (2 experts of 8 units, 8 TCN filters), Table 2 on
+the vehicle split only: 12 model runs. Its numbers mean nothing; it exercises
+every path of ``make table1`` and ``make table2``.
 
     make table1 PROFILE=smoke      # results/smoke/table1.{csv,md}
 """

@@ -163,7 +163,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
     if args.model == "tmmoe":
         net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
     else:
-        net = models.build_lstm(input_shape)
+        net = models.build_lstm(input_shape, **dict(profile.lstm_kwargs))
     trainer = models.make_trainer(net, learning_rate=profile.learning_rate)
     trainer(x_fit[:1])  # build it: BackupAndRestore restores into built models only
 
