@@ -277,18 +277,23 @@ def fcd_to_frames(fcd_csv: Path, minutes: float) -> pd.DataFrame:
     ``frame`` and ``vid`` (order of first appearance), restricted to frames
     whose centre lies on the observed 680 m.
     """
-    raw = pd.read_csv(fcd_csv, sep=";", dtype={"vehicle_id": str, "vehicle_lane": str, "vehicle_type": str})
+    cat = {"vehicle_id": "category", "vehicle_lane": "category", "vehicle_type": "category"}
+    raw = pd.read_csv(fcd_csv, sep=";", dtype=cat)
     raw = raw.dropna(subset=["vehicle_id"])
     raw.columns = [c.split("_", 1)[1] if "_" in c else c for c in raw.columns]
     lengths = {v["id"]: v["length"] for v in VEHICLE_TYPES}
-    raw["length"] = raw["type"].map(lengths).astype(float)
+    type_cats = list(raw["type"].cat.categories)
+    length = np.array([lengths[k] for k in type_cats])[raw["type"].cat.codes.to_numpy()]
     ang = np.radians(raw["angle"].to_numpy())
     # FCD positions are the front bumper; the tracked point is the box centre.
-    raw["cx"] = raw["x"].to_numpy() - 0.5 * raw["length"].to_numpy() * np.sin(ang)
-    raw["cy"] = raw["y"].to_numpy() - 0.5 * raw["length"].to_numpy() * np.cos(ang)
-    raw["lane_idx"] = raw["lane"].str.rsplit("_", n=1).str[1].astype(np.int64)
-    raw["dir"] = raw["lane"].str.startswith("eb").astype(np.int64)
+    raw["cx"] = raw["x"].to_numpy() - 0.5 * length * np.sin(ang)
+    raw["cy"] = raw["y"].to_numpy() - 0.5 * length * np.cos(ang)
+    lane_cats = list(raw["lane"].cat.categories)            # e.g. "eb_obs_2"
+    codes = raw["lane"].cat.codes.to_numpy()
+    raw["lane_idx"] = np.array([int(c.rsplit("_", 1)[1]) for c in lane_cats], dtype=np.int64)[codes]
+    raw["dir"] = np.array([c.startswith("eb") for c in lane_cats], dtype=np.int64)[codes]
     raw["t_ms"] = np.rint(raw["time"].to_numpy() * 1000).astype(np.int64)
+    raw["id"] = raw["id"].cat.codes.to_numpy()
     raw = raw.sort_values(["id", "t_ms"], kind="stable")
 
     n_frames = int(round(minutes * 60 * config.FPS))
@@ -298,7 +303,7 @@ def fcd_to_frames(fcd_csv: Path, minutes: float) -> pd.DataFrame:
     ends = np.r_[starts[1:], len(ids)]
     t_all = (raw["t_ms"].to_numpy() / 1000.0) - WARMUP_S
     cols = {k: raw[k].to_numpy() for k in ("cx", "cy", "angle", "speed", "lane_idx", "dir")}
-    types = raw["type"].to_numpy()
+    types = raw["type"].astype(str).to_numpy()
     first_t = []
     for i0, i1 in zip(starts, ends):
         t = t_all[i0:i1]
@@ -334,9 +339,10 @@ def fcd_to_frames(fcd_csv: Path, minutes: float) -> pd.DataFrame:
 
 def frames_to_citysim(frames: pd.DataFrame, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """CitySim columns (pixels, feet, lat/lon, mph, degrees) with tracking noise."""
+    codes, names = pd.factorize(frames["type"])
     dims = {v["id"]: (v["length"], v["width"]) for v in VEHICLE_TYPES}
-    L = frames["type"].map(lambda k: dims[k][0]).to_numpy(float)
-    W = frames["type"].map(lambda k: dims[k][1]).to_numpy(float)
+    L = np.array([dims[k][0] for k in names], dtype=float)[codes]
+    W = np.array([dims[k][1] for k in names], dtype=float)[codes]
     n = len(frames)
     X, Y = road_to_image(frames["s"].to_numpy(), frames["y"].to_numpy())
     X = X + rng.normal(0.0, POSITION_NOISE_M, n)
