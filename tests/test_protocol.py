@@ -259,3 +259,34 @@ except KeyboardInterrupt:
     # only epoch 1 ran in the resumed process: it restarted from the backup, not from scratch
     assert len(json.loads(run.sibling(out, ".timing.json").read_text())["epoch_s"]) == 1
     assert not state.exists()
+
+
+# --- the make DAG end to end (smoke profile on synthetic samples) -------------------------
+def _make(goal, data_dir, results_dir, *extra):
+    empty = data_dir / "no-csv"
+    empty.mkdir(exist_ok=True)
+    cmd = ["make", "--no-print-directory", goal, "PROFILE=smoke", f"DATA_DIR={data_dir}",
+           f"RESULTS_DIR={results_dir}", f"CITYSIM_DIR={empty}", *extra]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    return r.stdout
+
+
+@pytest.mark.slow
+def test_make_tables_smoke_is_reproducible_and_resumes(tmp_path):
+    """Two clean `make tables PROFILE=smoke` give byte-identical result files; a rerun redoes only what is missing."""
+    data = make_data_dir(tmp_path / "data", durations=(6,), n_vehicles=60, windows=8)
+    (data / ".done").touch()
+    out_a = _make("tables", data, tmp_path / "a", "JOBS=2")
+    assert "# Table 1" in out_a and "# Table 2" in out_a
+    _make("tables", data, tmp_path / "b", "JOBS=2")
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*")
+                   if p.suffix in (".json", ".csv", ".md") and not p.name.endswith(".timing.json")
+                   and p.name != "timings.csv")
+    assert len(files) > 20
+    for rel in files:
+        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+    (tmp_path / "a" / "runs" / "lstm_6s_vehicle_f1.json").unlink()
+    again = _make("table1", data, tmp_path / "a")
+    assert again.count("tmmoe run ") == 1 and "lstm_6s_vehicle_f1" in again
+    assert (tmp_path / "a" / "table1.md").read_bytes() == (tmp_path / "b" / "table1.md").read_bytes()

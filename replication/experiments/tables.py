@@ -287,17 +287,17 @@ def table2_markdown(frame: pd.DataFrame, profile: profiles.Profile) -> str:
 
 
 # --- timings -----------------------------------------------------------------
-def write_timings(specs: list[plan.RunSpec], results_dir: Path) -> Path:
-    """``RESULTS_DIR/timings.csv``: wall time of each finished model run."""
+def write_timings(specs: list[plan.RunSpec], results_dir: Path) -> pd.DataFrame:
+    """``RESULTS_DIR/timings.csv``: wall time of each finished model run; returns the rows."""
     rows = []
     for s in specs:
         p = s.path(results_dir).with_name(s.name + ".timing.json")
         if p.exists():
             t = json.loads(p.read_text())
             rows.append({"run": s.name, "wall_s": t["wall_s"], "epochs": len(t["epoch_s"])})
-    path = Path(results_dir) / "timings.csv"
-    io.write_csv(path, pd.DataFrame(rows, columns=["run", "wall_s", "epochs"]))
-    return path
+    frame = pd.DataFrame(rows, columns=["run", "wall_s", "epochs"])
+    io.write_csv(Path(results_dir) / "timings.csv", frame)
+    return frame
 
 
 # --- command -------------------------------------------------------------------
@@ -324,8 +324,9 @@ def command(args: argparse.Namespace) -> int:
         raise InputError(f"unknown table '{args.table}'", hint="use table1 or table2")
     io.write_csv(results_dir / f"{args.table}.csv", frame)
     io.write_text(results_dir / f"{args.table}.md", md)
-    write_timings(specs, results_dir)
+    timings = write_timings(specs, results_dir)
     if not args.quiet:
         print(md)
-    print(f"wrote {results_dir / args.table}.csv and .md")
+    print(f"wrote {results_dir / args.table}.csv and .md; its {len(timings)} model runs took "
+          f"{timings['wall_s'].sum():.0f} s of run wall time in all (per run: {results_dir / 'timings.csv'})")
     return 0
