@@ -119,6 +119,62 @@ tables: ## Table 1 and Table 2 (one parallel make)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
 
+# ---------------------------------------------------------------- figures
+# One PNG and one PDF per figure in $(FIGURES_DIR), each redrawn only when a
+# file it reads changes (data -> runs -> figures). Figs. 10 to 16 read the runs
+# of FIG_SPLIT / FIG_FOLD at D = 6 s, which `make table1` writes, so
+# `make figures` after `make table1` redraws without training.
+ifeq ($(PROFILE),fast)
+FIGURES_DIR ?= figures
+else
+FIGURES_DIR ?= figures/$(PROFILE)
+endif
+FIG_SPLIT    ?= random
+FIG_FOLD     ?= 0
+FIG_RUN       = $(RESULTS_DIR)/runs/$(1)_6s_$(FIG_SPLIT)_f$(FIG_FOLD).json
+FIG_TMMOE    := $(call FIG_RUN,tmmoe)
+FIG_LSTM     := $(call FIG_RUN,lstm)
+FIG_BASE     := $(call FIG_RUN,baselines)
+FIG_CODE     := $(STAMP) replication/plots/style.py replication/plots/inputs.py replication/plots/make_figures.py
+FIG_DATA     := $(SOURCE_DEP) $(DATA_DIR)/events.csv $(FIG_CODE) replication/plots/data_figures.py
+FIG_RESULTS  := $(FIG_CODE) replication/plots/result_figures.py
+FIGURE        = $(TMMOE) figures --profile $(PROFILE) --source $(SOURCE_DIR) --data-dir $(DATA_DIR) \
+                --results-dir $(RESULTS_DIR) --figures-dir $(FIGURES_DIR) \
+                --split $(FIG_SPLIT) --fold $(FIG_FOLD) --only
+FIG_NAMES    := fig06_lane_reconstruction fig07_smoothing fig08_trajectories fig09_lane_change \
+                fig10_convergence fig11_roc fig12_longitudinal fig13_lateral \
+                fig14_rmse_horizon fig15_gate_weights fig16_sigmas
+FIGURE_FILES := $(foreach f,$(FIG_NAMES),$(FIGURES_DIR)/$(f).png $(FIGURES_DIR)/$(f).pdf)
+fig          = $(FIGURES_DIR)/$(1).png $(FIGURES_DIR)/$(1).pdf
+
+$(call fig,fig06_lane_reconstruction) &: $(FIG_DATA)
+	$(FIGURE) fig06
+$(call fig,fig07_smoothing) &: $(FIG_DATA)
+	$(FIGURE) fig07
+$(call fig,fig08_trajectories) &: $(FIG_DATA)
+	$(FIGURE) fig08
+$(call fig,fig09_lane_change) &: $(FIG_DATA)
+	$(FIGURE) fig09
+$(call fig,fig10_convergence) &: $(FIG_TMMOE) $(FIG_RESULTS)
+	$(FIGURE) fig10
+$(call fig,fig11_roc) &: $(FIG_TMMOE) $(FIG_LSTM) $(FIG_RESULTS)
+	$(FIGURE) fig11
+$(call fig,fig12_longitudinal) &: $(FIG_TMMOE) $(FIG_LSTM) $(DATA_DIR)/samples_6s.npz $(FIG_RESULTS)
+	$(FIGURE) fig12
+$(call fig,fig13_lateral) &: $(FIG_TMMOE) $(FIG_LSTM) $(DATA_DIR)/samples_6s.npz $(FIG_RESULTS)
+	$(FIGURE) fig13
+$(call fig,fig14_rmse_horizon) &: $(FIG_TMMOE) $(FIG_LSTM) $(FIG_BASE) $(FIG_RESULTS)
+	$(FIGURE) fig14
+$(call fig,fig15_gate_weights) &: $(FIG_TMMOE) $(DATA_DIR)/samples_6s.npz $(FIG_RESULTS)
+	$(FIGURE) fig15
+$(call fig,fig16_sigmas) &: $(FIG_TMMOE) $(FIG_RESULTS)
+	$(FIGURE) fig16
+
+.PHONY: figures
+figures: ## Figs. 6-13 of the paper and three extras (PNG + PDF) -> FIGURES_DIR (figures/, figures/PROFILE)
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(FIGURE_FILES)
+	@ls -1 $(FIGURES_DIR)/*.png
+
 # ---------------------------------------------------------------- tests
 .PHONY: test test-all
 test: $(STAMP) ## run the test suite (a few minutes on 2 cores; excludes -m slow)
