@@ -77,6 +77,29 @@ def test_lane_markings_points_and_noise():
     assert 0.05 < resid.std() < 0.3
 
 
+def test_lane_change_shape_keeps_start_end_and_duration():
+    t = np.arange(0, 10, 0.033)
+    ramp = np.clip((t - 2) / 5.5, 0, 1) * 3.75            # SUMO: constant lateral speed for 5.5 s
+    cut = np.clip((t + 1) / 5.5, 0, 1) * 3.75             # under way when the data starts
+    vid = np.r_[np.zeros(len(t), int), np.ones(len(t), int), np.full(len(t), 2)]
+    tt = np.r_[t, t, t]
+    y = np.r_[ramp, np.full(len(t), 1.5), cut]
+    d = np.r_[np.ones(len(t), int), np.zeros(len(t), int), np.ones(len(t), int)]
+    y2, a2 = surrogate.shape_lane_changes(vid, tt, y, np.where(d == 1, 90.0, 270.0), np.full(len(tt), 25.0), d)
+    n = len(t)
+    np.testing.assert_array_equal(y2[n:], y[n:])           # keeper and cut manoeuvre untouched
+    moving = (t > 2.0) & (t < 7.5)
+    np.testing.assert_allclose(y2[:n][~moving], ramp[~moving])
+    assert np.all(np.diff(y2[:n]) >= -1e-12)
+    v = np.diff(y2[:n]) / 0.033
+    a = surrogate.LATERAL_SHAPE
+    assert v[moving[:-1]].max() == pytest.approx(3.75 / 5.5 * (1 + a), rel=0.02)
+    assert v[(t[:-1] > 2.05) & (t[:-1] < 2.2)].mean() == pytest.approx(3.75 / 5.5 * (1 - a), rel=0.05)
+    # moving to +y (the eastbound driver's left) turns the heading towards north
+    still = (t < 1.9) | (t > 7.6)
+    assert a2[:n][moving].max() < 90.0 and a2[:n][still].tolist() == [90.0] * int(still.sum())
+
+
 def test_lane_id_convention():
     assert list(surrogate.lane_id(np.array([0, 0, 0, 1, 1, 1]), np.array([0, 1, 2, 2, 1, 0]))) == [1, 2, 3, 4, 5, 6]
 

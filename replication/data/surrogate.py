@@ -94,6 +94,7 @@ DEMAND_VPH = {"eb": 2850.0, "wb": 2700.0}   # both directions 5,550 veh/h enteri
 WARMUP_S = 150.0                 # simulated before frame 0 so the road is full at frame 0
 STEP_S = 0.033                   # SUMO's millisecond clock cannot hold 1/30 s exactly
 LANECHANGE_DURATION_S = 5.6      # global continuous-lane-change switch; per type via maxSpeedLat
+LATERAL_SHAPE = 0.4              # S-shape of the lateral motion (0 = SUMO's constant lateral speed)
 DEPART_LANE_SHARES = (0.24, 0.35, 0.41)   # entry lanes, SUMO order: right, middle, left (median)
 
 # (id, probability, length m, width m, maxSpeed m/s, speedFactor, maxSpeedLat m/s, accel, decel, tau)
@@ -267,6 +268,53 @@ def run_sumo(work: Path, minutes: float, seed: int) -> Path:
 
 
 # --- from SUMO output to CitySim frames ---------------------------------------
+def lateral_profile(u: np.ndarray, a: float = LATERAL_SHAPE) -> np.ndarray:
+    """Share of the lateral move done at time share ``u`` of a lane change.
+
+    ``f(u) = u - a sin(2 pi u) / (2 pi)``: ``a = 0`` is SUMO's constant lateral
+    speed; ``0 < a < 1`` starts and ends slower (lateral speed
+    ``(1 - a cos 2 pi u)`` times the mean), peaking mid-manoeuvre, the S-shape of
+    observed lane changes. ``f(0) = 0``, ``f(1) = 1``, monotone for ``a <= 1``.
+    """
+    return u - a * np.sin(2 * np.pi * u) / (2 * np.pi)
+
+
+def shape_lane_changes(vid: np.ndarray, t: np.ndarray, y: np.ndarray, angle: np.ndarray,
+                       speed: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Replace SUMO's linear lateral ramps by :func:`lateral_profile`, same start, end and duration.
+
+    SUMO's continuous lane change moves ``y`` (road frame; the road runs along
+    x) linearly between two lane centres; lane keepers keep ``y`` exactly.
+    Every run of samples of one vehicle in which ``y`` changes is one
+    manoeuvre; runs cut by the first or last sample of a vehicle (a change
+    under way where the FCD starts or stops) keep SUMO's ramp. The angle is
+    recomputed from the new lateral speed and SUMO's longitudinal speed.
+    Inputs sorted by ``vid`` then ``t``; returns new ``y`` and ``angle``.
+    """
+    y = y.copy()
+    angle = angle.copy()
+    same = vid[1:] == vid[:-1]
+    moving = same & (np.abs(np.diff(y)) > 1e-6)
+    edges = np.diff(np.r_[0, moving.astype(np.int8), 0])
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)   # samples starts..stops
+    first = np.r_[True, ~same]
+    last = np.r_[~same, True]
+    for j0, j1 in zip(starts, stops):
+        if first[j0] or last[j1]:
+            continue                                 # cut by the start/end of the FCD
+        T = t[j1] - t[j0]
+        if T <= 0:
+            continue
+        idx = np.arange(j0, j1 + 1)
+        u = (t[idx] - t[j0]) / T
+        dy = y[j1] - y[j0]
+        y[idx] = y[j0] + dy * lateral_profile(u)
+        v_lat = dy / T * (1 - LATERAL_SHAPE * np.cos(2 * np.pi * u))
+        v_lon = np.where(direction[idx] == 1, 1.0, -1.0) * np.maximum(speed[idx], 1e-3)
+        angle[idx] = np.degrees(np.arctan2(v_lon, v_lat)) % 360.0
+    return y, angle
+
+
 def fcd_to_frames(fcd_csv: Path, minutes: float) -> pd.DataFrame:
     """Per-vehicle interpolation of the SUMO FCD onto the 30 Hz CitySim clock.
 
@@ -281,20 +329,24 @@ def fcd_to_frames(fcd_csv: Path, minutes: float) -> pd.DataFrame:
     raw = pd.read_csv(fcd_csv, sep=";", dtype=cat)
     raw = raw.dropna(subset=["vehicle_id"])
     raw.columns = [c.split("_", 1)[1] if "_" in c else c for c in raw.columns]
-    lengths = {v["id"]: v["length"] for v in VEHICLE_TYPES}
-    type_cats = list(raw["type"].cat.categories)
-    length = np.array([lengths[k] for k in type_cats])[raw["type"].cat.codes.to_numpy()]
-    ang = np.radians(raw["angle"].to_numpy())
-    # FCD positions are the front bumper; the tracked point is the box centre.
-    raw["cx"] = raw["x"].to_numpy() - 0.5 * length * np.sin(ang)
-    raw["cy"] = raw["y"].to_numpy() - 0.5 * length * np.cos(ang)
     lane_cats = list(raw["lane"].cat.categories)            # e.g. "eb_obs_2"
     codes = raw["lane"].cat.codes.to_numpy()
     raw["lane_idx"] = np.array([int(c.rsplit("_", 1)[1]) for c in lane_cats], dtype=np.int64)[codes]
     raw["dir"] = np.array([c.startswith("eb") for c in lane_cats], dtype=np.int64)[codes]
     raw["t_ms"] = np.rint(raw["time"].to_numpy() * 1000).astype(np.int64)
     raw["id"] = raw["id"].cat.codes.to_numpy()
-    raw = raw.sort_values(["id", "t_ms"], kind="stable")
+    raw = raw.sort_values(["id", "t_ms"], kind="stable").reset_index(drop=True)
+    y, angle = shape_lane_changes(raw["id"].to_numpy(), raw["t_ms"].to_numpy() / 1000.0,
+                                  raw["y"].to_numpy(), raw["angle"].to_numpy(), raw["speed"].to_numpy(),
+                                  raw["dir"].to_numpy())
+    raw["angle"] = angle
+    lengths = {v["id"]: v["length"] for v in VEHICLE_TYPES}
+    type_cats = list(raw["type"].cat.categories)
+    length = np.array([lengths[k] for k in type_cats])[raw["type"].cat.codes.to_numpy()]
+    ang = np.radians(angle)
+    # FCD positions are the front bumper; the tracked point is the box centre.
+    raw["cx"] = raw["x"].to_numpy() - 0.5 * length * np.sin(ang)
+    raw["cy"] = y - 0.5 * length * np.cos(ang)
 
     n_frames = int(round(minutes * 60 * config.FPS))
     out = []
@@ -460,7 +512,8 @@ def settings(minutes: float, seed: int, sumo_seed: int) -> dict:
         "median_m": MEDIAN_M, "upstream_m": UPSTREAM_M, "downstream_m": DOWNSTREAM_M,
         "speed_limit_ms": SPEED_LIMIT_MS, "demand_vph": DEMAND_VPH,
         "depart_lane_shares_right_to_left": list(DEPART_LANE_SHARES),
-        "lanechange_duration_s": LANECHANGE_DURATION_S, "lanechange_params": LANECHANGE_PARAMS,
+        "lanechange_duration_s": LANECHANGE_DURATION_S, "lateral_shape": LATERAL_SHAPE,
+        "lateral_profile": "y = y0 + (y1 - y0) * (u - a sin(2 pi u) / (2 pi)), u = time share of the manoeuvre", "lanechange_params": LANECHANGE_PARAMS,
         "driver_sigma": SIGMA_DRIVER, "vehicle_types": list(VEHICLE_TYPES),
         "tilt_deg": math.degrees(tilt_rad()), "lane_line_drift_m": config.PAPER["lane_line_drift_m"],
         "px_per_ft": PX_PER_FT, "image_px": list(IMAGE_PX), "reference_latlon": list(REFERENCE_LATLON),
