@@ -198,6 +198,12 @@ def test_extra_field(toy):
     expect_error(toy, row=9, text="fields")
 
 
+def test_bom_and_crlf_are_accepted(toy):
+    before = read_trajectories(toy)
+    toy.write_bytes(b"\xef\xbb\xbf" + toy.read_bytes().replace(b"\n", b"\r\n"))
+    pd.testing.assert_frame_equal(read_trajectories(toy), before)
+
+
 def test_missing_file(tmp_path):
     expect_error(tmp_path / "nope.csv", text="does not exist")
 

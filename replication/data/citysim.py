@@ -143,7 +143,7 @@ def _read_header(path: Path) -> tuple[list[str], bytes]:
     except UnicodeDecodeError:
         raise InputError("the header has non-UTF-8 bytes", path=path, row=1,
                          hint="the file is damaged or not a CitySim CSV") from None
-    names = [c.strip() for c in text.lstrip("\ufeff").rstrip("\r\n").split(",")]
+    names = text.lstrip("\ufeff").rstrip("\r\n").split(",")
     return names, raw
 
 
@@ -152,7 +152,7 @@ def _parse(path: Path, names: list[str]) -> pd.DataFrame:
     dtypes = {c: np.float64 for c in REQUIRED_COLUMNS}
     try:
         return pd.read_csv(path, usecols=list(REQUIRED_COLUMNS), dtype=dtypes, engine="c",
-                           skip_blank_lines=False, encoding="utf-8", low_memory=False)
+                           skip_blank_lines=False, encoding="utf-8-sig", low_memory=False)
     except (ValueError, pd.errors.ParserError) as exc:
         msg = str(exc)
     # Locate the offending value: re-read as text (the error path only).
@@ -164,7 +164,7 @@ def _parse(path: Path, names: list[str]) -> pd.DataFrame:
             raise InputError(f"has {m.group(3)} fields, the header has {m.group(1)}", path=path,
                              row=int(m.group(2)), hint="fix or delete that line")
     text = pd.read_csv(path, usecols=list(REQUIRED_COLUMNS), dtype=str, engine="c",
-                       skip_blank_lines=False, keep_default_na=False, encoding="utf-8",
+                       skip_blank_lines=False, keep_default_na=False, encoding="utf-8-sig",
                        encoding_errors="replace")
     for col in REQUIRED_COLUMNS:
         values = text[col]

@@ -72,7 +72,7 @@ def read_lane_markings(path: str | Path) -> pd.DataFrame:
     if not raw.strip():
         raise InputError("is empty", path=path, row=1, hint="write the header lineId,x_ft,y_ft and one row per point")
     try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False, skip_blank_lines=False, encoding="utf-8")
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, skip_blank_lines=False, encoding="utf-8-sig")
     except pd.errors.ParserError as exc:
         raise InputError(f"is not a valid CSV ({str(exc).splitlines()[-1]})", path=path,
                          hint="one row per point: lineId,x_ft,y_ft") from None
