@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
+import re
 from pathlib import Path
 from typing import Iterable
 
@@ -158,7 +158,6 @@ def _parse(path: Path, names: list[str]) -> pd.DataFrame:
     # Locate the offending value: re-read as text (the error path only).
     if "Expected" in msg and "fields" in msg:
         # "Error tokenizing data. C error: Expected 48 fields in line 7, saw 49"
-        import re
         m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", msg)
         if m:
             raise InputError(f"has {m.group(3)} fields, the header has {m.group(1)}", path=path,
