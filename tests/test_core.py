@@ -63,3 +63,13 @@ def _parser_with(mod):
     s = sub.add_parser("fake")
     s.set_defaults(_module="fake")
     return p
+
+
+def test_atomic_files_get_umask_permissions(tmp_path):
+    import os
+    umask = os.umask(0o022)
+    try:
+        path = io.write_text(tmp_path / "perm.txt", "x")
+    finally:
+        os.umask(umask)
+    assert (path.stat().st_mode & 0o777) == 0o644
