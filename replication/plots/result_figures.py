@@ -49,7 +49,7 @@ def fig10_convergence(result: Path):
     a.set_xlabel("epoch")
     a.set_ylabel("loss (standardised targets)")
     style.panel_label(a, "a", "loss per epoch")
-    a.legend(ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.2))
+    a.legend(ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.3))
     b.plot(ep, _series(h, "intent_accuracy"), "-o", ms=3, color=style.TRUTH, label="training")
     if "test_intent_accuracy" in h:
         b.plot(ep, _series(h, "test_intent_accuracy"), "--s", ms=3, color=style.PREDICTION, mfc="none",
@@ -146,9 +146,8 @@ class _Sample:
                 self.lstm = (lstm["lon_pred"][j], self.lat0 + lstm["lat_pred"][j])
 
     @property
-    def title(self) -> str:
-        p = ", ".join(f"{c} {q:.2f}" for c, q in zip(config.INTENT_CLASSES, self.prob))
-        return f"vehicle {self.car}, true {self.intent}; TMMOE p: {p}"
+    def probabilities(self) -> str:
+        return "TMMOE p: " + ", ".join(f"{c} {q:.2f}" for c, q in zip(config.INTENT_CLASSES, self.prob))
 
 
 def _samples(result: Path, lstm_result: Path | None, data_dir: Path, n: int = 2) -> list[_Sample]:
@@ -176,16 +175,29 @@ def _time_axis(ax, sample: _Sample, past, true, pred, lstm, ylabel: str) -> None
 def fig12_longitudinal(result: Path, lstm_result: Path | None, data_dir: Path):
     """Paper Fig. 12: longitudinal position, prediction versus truth over the
     3 s horizon, for two selected test windows (:func:`select_samples`); the
-    input history before ``t = 0``; positions relative to the window end."""
+    input history before ``t = 0``; positions relative to the window end.
+    The lower row shows the prediction error (prediction minus truth), which
+    the 75 m scale of the upper row hides."""
     samples = _samples(result, lstm_result, data_dir)
-    fig, axes = style.figure(1, len(samples), width=5.0 * len(samples), height=3.4)
-    for i, (ax, s) in enumerate(zip(axes[0], samples)):
+    n = len(samples)
+    fig, axes = style.figure(2, n, width=5.0 * n, height=5.2, gridspec_kw={"height_ratios": [2, 1]})
+    for i, s in enumerate(samples):
+        top, bottom = axes[0][i], axes[1][i]
         lstm = None if s.lstm is None else s.lstm[0]
-        _time_axis(ax, s, s.lon_past, s.lon_true, s.lon_pred, lstm, "longitudinal position (m)")
-        style.panel_label(ax, "ab"[i], f"sample {i + 1}: {s.title}")
+        _time_axis(top, s, s.lon_past, s.lon_true, s.lon_pred, lstm, "longitudinal position (m)")
+        style.panel_label(top, "abcd"[i], f"sample {i + 1}: vehicle {s.car}, true {s.intent}\n{s.probabilities}")
         err = np.sqrt(np.mean((s.lon_pred - s.lon_true) ** 2))
-        ax.text(0.98, 0.04, f"TMMOE RMSE {err:.2f} m", transform=ax.transAxes, ha="right", fontsize=7.5)
+        top.text(0.98, 0.04, f"TMMOE RMSE {err:.2f} m", transform=top.transAxes, ha="right", fontsize=7.5)
+        bottom.axhline(0, color=style.TRUTH, lw=1.0)
+        bottom.plot(s.t_future, s.lon_pred - s.lon_true, "--", color=style.PREDICTION, label="TMMOE")
+        if lstm is not None:
+            bottom.plot(s.t_future, lstm - s.lon_true, ":", color=style.MODEL_COLOURS["lstm"], label="LSTM")
+        bottom.set_xlim(0, s.t_future[-1] + 0.1)
+        bottom.set_xlabel("time from window end (s)")
+        bottom.set_ylabel("prediction - truth (m)")
+        style.panel_label(bottom, "abcd"[n + i], f"sample {i + 1}: longitudinal error")
     axes[0][0].legend(loc="upper left")
+    axes[1][0].legend(loc="lower left")
     fig.tight_layout()
     return fig
 
