@@ -191,7 +191,7 @@ def _validate(path: Path, df: pd.DataFrame) -> dict[str, np.ndarray]:
     for c in REQUIRED_COLUMNS:
         i = _first(~np.isfinite(cols[c]))
         if i is not None:
-            what = "is empty" if np.isnan(cols[c][i]) else f"is not finite ({cols[c][i]})"
+            what = "is missing (empty or NaN)" if np.isnan(cols[c][i]) else f"is not finite ({cols[c][i]})"
             raise InputError(f"the value {what}", path=path, row=i + 2, column=c,
                              hint="every CitySim value must be a finite number; fix or delete that line")
     ints = {}
@@ -335,7 +335,7 @@ def read_trajectories(paths: str | Path | Iterable[str | Path], cache_dir: str |
     if dup:
         raise InputError(f"two files share the recording name '{dup[0]}'", path=paths[stems.index(dup[0])],
                          hint="recordings are named by file stem; rename one of them")
-    frames = []
+    frames, to_cache = [], []
     for path in paths:
         data = None
         if cache_dir is not None and path.is_file():
@@ -345,10 +345,13 @@ def read_trajectories(paths: str | Path | Iterable[str | Path], cache_dir: str |
         if data is None:
             data = _read_one(path)
             if cache_dir is not None:
-                _save_cache(file, key, data)
+                to_cache.append((file, key, data))
         df = pd.DataFrame(data)
         df.insert(0, "recording", path.stem)
         frames.append(df)
+    # cache only once every file has passed validation: a bad file leaves the cache untouched
+    for file, key, data in to_cache:
+        _save_cache(file, key, data)
     out = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
     order = np.lexsort((out["frame"].to_numpy(), out["car_id"].to_numpy(),
                         pd.factorize(out["recording"], sort=True)[0]))

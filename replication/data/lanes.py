@@ -30,7 +30,7 @@ import pandas as pd
 
 from replication import config
 from replication.errors import InputError
-from replication.io import write_csv
+from replication.io import atomic_path
 
 COLUMNS = ("lineId", "x_ft", "y_ft")
 MIN_POINTS_PER_LINE = 3
@@ -231,8 +231,14 @@ def convert_lanes(src: str | Path, dst: str | Path, allow_pickle: bool = False, 
     if markings["lineId"].nunique() < MIN_LINES:
         raise InputError(f"gives {markings['lineId'].nunique()} marking line(s), at least {MIN_LINES} are "
                          "needed", path=src, hint="check that the file holds every lane of the site")
-    write_csv(dst, markings)
-    read_lane_markings(dst)
+    # validate the written file before it takes dst's name: a failure leaves dst as it was
+    with atomic_path(dst) as tmp:
+        markings.to_csv(tmp, index=False)
+        try:
+            read_lane_markings(tmp)
+        except InputError as exc:
+            raise InputError(f"converts to invalid lane markings ({exc.message})", path=src,
+                             hint="check that the file holds every lane of the site") from None
     return markings
 
 
