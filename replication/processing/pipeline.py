@@ -59,6 +59,7 @@ class ChainResult:
     feature_groups: list[str]
     samples: dict = field(default_factory=dict)   # D -> arrays of one sample file
     timings: dict[str, float] = field(default_factory=dict)
+    skipped: dict = field(default_factory=dict)   # valid but unusable vehicles, by reason (report)
 
 
 def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.INPUT_LENGTHS_S,
@@ -97,6 +98,7 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
     road = lanes.reconstruct_lanes(markings, tracks, source=markings_path)
     t0 = tick("lanes", t0)
     steps = smoothing.smooth_and_downsample(tracks)
+    n_smoothed = steps.groupby(["recording", "car_id"]).ngroups
     t0 = tick("smoothing", t0)
     steps = roadframe.to_road_frame(steps, road)
     t0 = tick("road frame", t0)
@@ -112,9 +114,21 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
     names, groups = ft.feature_names()
     rows = steps.iloc[targets].reset_index(drop=True)
     t0 = tick("features", t0)
-    result = ChainResult(road, steps, candidates, events, rows, feats, names, groups, timings=timings)
+    # Valid tracks that cannot be used are skipped, not fatal; the report counts them.
+    skipped = {
+        "too_short_to_smooth": int(tracks.groupby(["recording", "car_id"]).ngroups - n_smoothed),
+        "off_carriageway": int(n_smoothed - len(candidates)),
+        "leaves_carriageway": int((candidates["kind"] == "off_road").sum()),
+        "no_window": {},
+    }
+    result = ChainResult(road, steps, candidates, events, rows, feats, names, groups, timings=timings,
+                         skipped=skipped)
     for d in durations:
-        result.samples[int(d)] = samples.build_samples(rows, feats, events, int(d), stride, lcd_stride)
+        arrays = samples.build_samples(rows, feats, events, int(d), stride, lcd_stride)
+        result.samples[int(d)] = arrays
+        used = set(zip(arrays["recording"].tolist(), arrays["car_id"].tolist()))
+        skipped["no_window"][str(int(d))] = int(sum(
+            (r, c) not in used for r, c in zip(events["recording"].tolist(), events["carId"].tolist())))
         t0 = tick(f"samples {d}s", t0)
     bar.close()
     return result
@@ -152,8 +166,9 @@ def command(args) -> int:
     if not paths:
         raise InputError("no trajectory CSV besides lane_markings.csv", path=source,
                          hint="put the CitySim trajectory files in the source directory")
-    tracks = citysim.read_trajectories(paths, cache_dir=data_dir / ".cache")
+    # every input is validated before anything is written (the reader cache included)
     markings = lane_input.read_lane_markings(source / "lane_markings.csv")
+    tracks = citysim.read_trajectories(paths, cache_dir=data_dir / ".cache")
     read_s = time.perf_counter() - t0
     result = run_chain(tracks, markings, durations=args.durations, stride=args.stride,
                        lcd_stride=args.lcd_stride,
@@ -176,7 +191,8 @@ def command(args) -> int:
                 "lane_keepers": args.lane_keepers, "durations": " ".join(map(str, args.durations)),
                 "seed": config.SEED, "features": len(result.feature_names)}
     stats = report.processing_stats(result.candidates, result.events, counts, result.road, settings,
-                                    timings, tracks.groupby(["recording", "car_id"]).ngroups)
+                                    timings, tracks.groupby(["recording", "car_id"]).ngroups,
+                                    skipped=result.skipped)
     raw_stats, raw_text = report.raw_section(tracks, result.road.segment_length)
     print(report.write_report(data_dir, stats, raw_stats, raw_text))
     return 0

@@ -26,7 +26,7 @@ def _mean_sd(values) -> dict:
 
 def processing_stats(candidates: pd.DataFrame, events: pd.DataFrame,
                      sample_counts: dict[int, dict[str, int]], road, settings: dict,
-                     timings: dict[str, float], n_raw_vehicles: int) -> dict:
+                     timings: dict[str, float], n_raw_vehicles: int, skipped: dict | None = None) -> dict:
     """Figures of the processed data (see module docstring).
 
     Args:
@@ -37,6 +37,11 @@ def processing_stats(candidates: pd.DataFrame, events: pd.DataFrame,
         settings: the command's options.
         timings: wall time (s) per step.
         n_raw_vehicles: vehicles in the trajectory files.
+        skipped: valid vehicles that could not be used, by reason
+            (``too_short_to_smooth``: fewer frames than one 15-frame smoothing
+            window; ``off_carriageway``: on no carriageway; ``leaves_carriageway``:
+            the centre leaves the lanes (e.g. leaves the image sideways);
+            ``no_window``: per D, selected vehicles too short for any window).
     """
     kinds = candidates["kind"].value_counts().to_dict()
     lc = events[events["intention"] != "LK"]
@@ -53,6 +58,7 @@ def processing_stats(candidates: pd.DataFrame, events: pd.DataFrame,
             "lcl": int((events["intention"] == "LCL").sum()),
             "lcr": int((events["intention"] == "LCR").sum()),
             "lane_keepers_sampled": int((events["intention"] == "LK").sum()),
+            "skipped": skipped or {},
         },
         "durations_s": {
             "lcd": _mean_sd(lc["lce_start_s"] - lc["lcd_start_s"]),
@@ -75,6 +81,17 @@ def _fmt(x, digits=2) -> str:
     return str(x)
 
 
+def _skipped_rows(skipped: dict) -> list[str]:
+    """Report rows of the valid but unusable vehicles (skipped, not fatal)."""
+    labels = {"too_short_to_smooth": "skipped: shorter than the 15-frame smoothing window",
+              "off_carriageway": "skipped: on no carriageway",
+              "leaves_carriageway": "skipped: centre leaves the lanes"}
+    rows = [f"| {label} | {skipped[k]} | |" for k, label in labels.items() if k in skipped]
+    for d, n in (skipped.get("no_window") or {}).items():
+        rows.append(f"| skipped at D = {d} s: selected but too short for any window | {n} | |")
+    return rows
+
+
 def format_report(stats: dict, raw_text: str | None = None) -> str:
     """Markdown text of the report."""
     v, d, p = stats["vehicles"], stats["durations_s"], stats["paper"]
@@ -94,6 +111,7 @@ def format_report(stats: dict, raw_text: str | None = None) -> str:
               f"| left (LCL) | {v['lcl']} | {p['lcl']} |",
               f"| right (LCR) | {v['lcr']} | {p['lcr']} |",
               f"| lane keepers drawn | {v['lane_keepers_sampled']} | {p['lane_keepers_sampled']} |",
+              *_skipped_rows(v.get("skipped") or {}),
               f"| LCD duration, mean (sd) s | {_fmt(d['lcd']['mean'])} ({_fmt(d['lcd']['sd'])}) | "
               f"{p['mean_lcd_s']:.2f} |",
               f"| LCE duration, mean (sd) s | {_fmt(d['lce']['mean'])} ({_fmt(d['lce']['sd'])}) | "
