@@ -261,22 +261,44 @@ except KeyboardInterrupt:
     assert not state.exists()
 
 
-# --- the make DAG end to end (smoke profile on synthetic samples) -------------------------
+# --- the make DAG (smoke profile on synthetic samples) -----------------------------------
 def _make(goal, data_dir, results_dir, *extra):
+    """``make GOAL PROFILE=smoke`` on ``data_dir``, insulated from source edits (RUN_DEPS empty)."""
     empty = data_dir / "no-csv"
     empty.mkdir(exist_ok=True)
+    (data_dir / ".done").touch()
     cmd = ["make", "--no-print-directory", goal, "PROFILE=smoke", f"DATA_DIR={data_dir}",
-           f"RESULTS_DIR={results_dir}", f"CITYSIM_DIR={empty}", *extra]
+           f"RESULTS_DIR={results_dir}", f"CITYSIM_DIR={empty}", "RUN_DEPS=", "TABLE_DEPS=", *extra]
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     return r.stdout
 
 
+def test_make_reruns_only_missing_runs(tmp_path):
+    """`make -n table1`: nothing but the table when every run file exists; one run when one is missing."""
+    from protocol_fixtures import write_fake_runs
+
+    data = make_data_dir(tmp_path / "data", durations=(6,), n_vehicles=8, windows=2)
+    results = tmp_path / "results"
+    write_fake_runs(results, profiles.SMOKE, lambda s: (0.9, 2.0, 0.3), lambda n, s: 0.5)
+    out = _make("table1", data, results, "-n")
+    assert "tmmoe run " not in out and "tmmoe baselines " not in out and "tmmoe table1 " in out
+    (results / "table1.md").touch()
+    (results / "table1.csv").touch()
+    assert "tmmoe table1 " not in _make("table1", data, results, "-n")
+    (results / "runs" / "lstm_6s_vehicle_f1.json").unlink()
+    (results / "runs" / "baselines_6s_random_f0.json").unlink()
+    out = _make("table1", data, results, "-n")
+    assert out.count("tmmoe run ") == 1 and "--out " + str(results / "runs" / "lstm_6s_vehicle_f1.json") in out
+    assert out.count("tmmoe baselines ") == 1 and "tmmoe table1 " in out
+    out = _make("table2", data, results, "-n")
+    assert "tmmoe run " not in out and "tmmoe table2 " in out
+
+
 @pytest.mark.slow
-def test_make_tables_smoke_is_reproducible_and_resumes(tmp_path):
-    """Two clean `make tables PROFILE=smoke` give byte-identical result files; a rerun redoes only what is missing."""
+def test_make_tables_smoke_is_reproducible(tmp_path):
+    """Two clean `make tables PROFILE=smoke` give byte-identical result files and tables."""
     data = make_data_dir(tmp_path / "data", durations=(6,), n_vehicles=60, windows=8)
-    (data / ".done").touch()
     out_a = _make("tables", data, tmp_path / "a", "JOBS=2")
     assert "# Table 1" in out_a and "# Table 2" in out_a
     _make("tables", data, tmp_path / "b", "JOBS=2")
@@ -286,7 +308,3 @@ def test_make_tables_smoke_is_reproducible_and_resumes(tmp_path):
     assert len(files) > 20
     for rel in files:
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
-    (tmp_path / "a" / "runs" / "lstm_6s_vehicle_f1.json").unlink()
-    again = _make("table1", data, tmp_path / "a")
-    assert again.count("tmmoe run ") == 1 and "lstm_6s_vehicle_f1" in again
-    assert (tmp_path / "a" / "table1.md").read_bytes() == (tmp_path / "b" / "table1.md").read_bytes()
