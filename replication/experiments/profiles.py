@@ -90,12 +90,12 @@ all samples; the vehicle-level split is run beside it.
 
 FAST = Profile(
     name="fast",
-    folds=3,
-    epochs=30,
+    folds=2,
+    epochs=40,
     batch_size=64,
     patience=5,
     window_stride=20,
-    max_samples=1500,
+    max_samples=1000,
     table2_splits=("vehicle",),
 )
 """The default of ``make table1``: a reduced protocol for two CPU cores.
@@ -103,14 +103,18 @@ FAST = Profile(
 Changes versus the paper (everything else is the paper's protocol, including
 the models' sizes):
 
-* 3 folds instead of 10 (mean and sd over 3 fold models);
+* 2 folds instead of 10 (mean and sd over 2 fold models, each trained on half
+  of the training part and early-stopped on the other half);
 * early stopping on the validation fold (patience 5, best weights restored)
-  with at most 30 epochs instead of a fixed 200;
+  with at most 40 epochs instead of a fixed 200;
 * batch 64 instead of 256 (more updates per epoch on the smaller data);
 * every 20th window of each vehicle, counted back from its last window (for
   a lane changer the one just before the LCE), then a seeded subset of at most
-  1500 windows per D, instead of all windows;
+  1000 windows per D, instead of all windows;
 * Table 2 on the vehicle-level split only (Table 1 has both splits).
+
+Cost: 12 TMMOE + 12 LSTM runs for Table 1, 4 more TMMOE runs for Table 2;
+a TMMOE run at D = 6 s trains about 200 windows/s on one idle core.
 
     make table1                    # results/table1.{csv,md}
 """
