@@ -308,3 +308,10 @@ def test_make_tables_smoke_is_reproducible(tmp_path):
     assert len(files) > 20
     for rel in files:
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+
+
+def test_early_stopping_watches_the_task_losses_not_eq16():
+    from replication.experiments import run
+
+    assert run.stopping_score({"val_intent_loss": 0.5, "val_lon_loss": 0.25, "val_lat_loss": 0.25, "val_loss": -3}) == 1.0
+    assert run.stopping_score({"val_loss": 1.0}) is None

@@ -64,6 +64,20 @@ def _rounded_logs(logs: dict) -> dict:
     return {k: metrics.rounded(v) for k, v in sorted(logs.items())}
 
 
+STOPPING_KEYS = ("val_intent_loss", "val_lon_loss", "val_lat_loss")
+
+
+def stopping_score(entry: dict) -> float | None:
+    """Early-stopping criterion of an epoch: the validation task losses, summed.
+
+    Not eq. 16 itself: its ``log sigma`` terms keep falling while the sigmas
+    adapt, long after the task losses have converged. With standardised
+    targets the three losses have comparable scales.
+    """
+    values = [entry.get(k) for k in STOPPING_KEYS]
+    return None if any(v is None for v in values) else sum(values)
+
+
 def make_protocol_log(state_dir: Path, x_test, y_test, batch_size: int, patience: int | None):
     """A Keras callback: per-epoch test evaluation, epoch log, early stopping.
 
@@ -94,8 +108,8 @@ def make_protocol_log(state_dir: Path, x_test, y_test, batch_size: int, patience
 
         @property
         def best(self) -> dict | None:
-            scored = [e for e in self.entries if e.get("val_loss") is not None]
-            return min(scored, key=lambda e: (e["val_loss"], e["epoch"])) if scored else None
+            scored = [e for e in self.entries if stopping_score(e) is not None]
+            return min(scored, key=lambda e: (stopping_score(e), e["epoch"])) if scored else None
 
         def on_epoch_end(self, epoch, logs=None):
             logs = logs if logs is not None else {}
@@ -181,7 +195,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
     weights = "last"
     if profile.patience is not None and best is not None and log.best_path.exists():
         trainer.load_weights(log.best_path)
-        weights = f"best validation loss (epoch {best['epoch'] + 1})"
+        weights = f"best validation task losses (epoch {best['epoch'] + 1})"
 
     def predict(x, s):
         p = net.predict(x, batch_size=profile.batch_size, verbose=0)
