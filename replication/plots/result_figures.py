@@ -72,10 +72,11 @@ def _roc(ax, pred: dict, title: str) -> None:
     for k, name in enumerate(config.INTENT_CLASSES):
         pos = y == k
         if pos.all() or not pos.any():
-            ax.plot([], [], color=style.CLASS_COLOURS[name], label=f"class {k} ({name}): not in both groups")
+            ax.plot([], [], color=style.CLASS_COLOURS[name], label=f"class {k} ({name}, n = {int(pos.sum())}): no AUC")
             continue
         fpr, tpr, _ = roc_curve(pos, p[:, k])
-        ax.plot(fpr, tpr, color=style.CLASS_COLOURS[name], label=f"class {k} ({name}), AUC = {auc(fpr, tpr):.3f}")
+        ax.plot(fpr, tpr, color=style.CLASS_COLOURS[name],
+                label=f"class {k} ({name}, n = {int(pos.sum())}), AUC = {auc(fpr, tpr):.3f}")
     ax.plot([0, 1], [0, 1], ":", color="#999999", lw=0.8)
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.01)
@@ -88,7 +89,9 @@ def _roc(ax, pred: dict, title: str) -> None:
 
 def fig11_roc(tmmoe_result: Path, lstm_result: Path):
     """Paper Fig. 11: one-versus-rest ROC curves per intention class on the
-    test set, (a) TMMOE, (b) LSTM, D = 6 s; AUC in the legend."""
+    test set, (a) TMMOE, (b) LSTM, D = 6 s; AUC and the number n of test
+    windows of the class in the legend (few lane-change windows make a
+    curve coarse)."""
     fig, axes = style.figure(1, 2, width=8.4, height=4.0)
     n = len(inputs.read_predictions(tmmoe_result)["intent_true"])
     _roc(axes[0][0], inputs.read_predictions(tmmoe_result), f"(a) TMMOE, {inputs.FIGURE_DURATION} s input")
@@ -306,7 +309,7 @@ def fig15_gate_weights(result: Path, data_dir: Path):
             rows = y == k
             if rows.any():
                 ax.bar(x + (k - 1) * width, g[rows].mean(axis=0), width, color=style.CLASS_COLOURS[name],
-                       label=f"{name} ({int(rows.sum())} windows)")
+                       label=f"{name} ({int(rows.sum())} window{'' if rows.sum() == 1 else 's'})")
         ax.axhline(1.0 / n, color="k", ls=":", lw=0.8, label=f"uniform 1/{n}")
         ax.set_xticks(x, [str(i + 1) for i in x])
         ax.set_xlabel("expert")
