@@ -7,8 +7,9 @@ after warm-up; nothing here is a timed test):
   Keras LSTMs and with :class:`~replication.models.fused.FusedLSTM`, and the
   line ``training speedup fused vs separate: 3.41x``;
 * inference latency at batch 1 and batch 256 (``replication.serving``'s
-  compiled call; ``--latency-paths`` adds ``model.predict``, an eager call,
-  the exported SavedModel and XLA);
+  XLA-compiled call, fused and separate; ``--latency-paths`` adds
+  ``model.predict``, an eager call, the exported SavedModel and the call
+  without XLA);
 * the wall time of ``tmmoe data`` on the surrogate, read from
   ``DATA_DIR/data_report.json`` (``processing.timings_s.total``), or measured
   with ``--with-data``;
@@ -262,11 +263,13 @@ def command(args) -> int:
             jit_sps, _ = training_throughput("tmmoe", rec, steps, features, batch, repeats, jit=True, quick=quick)
             print(f"training throughput TMMOE {rec} + XLA: {jit_sps:9.1f} samples/s")
 
-    # inference latency
-    model = models["fused"]
-    lat = {b: latency_paths(model, b, 10 if quick else 50, ["compiled"])["compiled"] for b in (1, batch)}
-    print(f"inference latency batch 1:   {lat[1] * 1000:8.2f} ms  (fused, compiled tf.function)")
-    print(f"inference latency batch {batch}: {lat[batch] * 1000:8.2f} ms  ({batch / lat[batch]:.0f} samples/s)")
+    # inference latency: the XLA-compiled call (replication.serving.Predictor's path)
+    lat = {(rec, b): latency_paths(models[rec], b, 10 if quick else 50, ["xla"])["xla"]
+           for rec in ("fused", "separate") for b in (1, batch)}
+    for b in (1, batch):
+        print(f"inference latency batch {b}: fused {lat['fused', b] * 1000:8.2f} ms, separate "
+              f"{lat['separate', b] * 1000:8.2f} ms  (XLA tf.function; "
+              f"{b / min(lat['fused', b], lat['separate', b]):.0f} samples/s)")
     if args.latency_paths:
         import tempfile
 
@@ -285,12 +288,12 @@ def command(args) -> int:
 
     # paper profile estimate (measured at this T, scaled linearly in T for the other lengths)
     lstm_sps, lstm_model = training_throughput("lstm", "separate", steps, features, batch, repeats, quick=quick)
-    lstm_inf = batch / latency_paths(lstm_model, batch, 3 if quick else 10, ["compiled"])["compiled"]
+    lstm_inf = batch / latency_paths(lstm_model, batch, 3 if quick else 10, ["xla"])["xla"]
     counts, count_source = sample_counts(args.data_dir)
     train, infer = {}, {}
     for d in config.INPUT_LENGTHS_S:
         scale = steps / (d * config.STEP_HZ)
-        train[("tmmoe", d)], infer[("tmmoe", d)] = sps["fused"] * scale, batch / lat[batch] * scale
+        train[("tmmoe", d)], infer[("tmmoe", d)] = sps["fused"] * scale, batch / lat["fused", batch] * scale
         train[("lstm", d)], infer[("lstm", d)] = lstm_sps * scale, lstm_inf * scale
     est = paper_profile_seconds(counts, train, infer)
     print(f"training throughput LSTM baseline:        {lstm_sps:9.1f} samples/s")

@@ -7,7 +7,7 @@ goal. A ``tf.function`` with a fixed input signature is traced once and then
 runs the whole graph in one call (see ``docs/performance.md`` for the
 measured paths).
 
-    predictor = Predictor(model)            # traced for (1, T, F)
+    predictor = Predictor(model)            # XLA-compiled for (1, T, F)
     out = predictor(window)                 # window (T, F) -> {"intent": (3,), "lon": (30,), "lat": (30,)}
     export_for_serving(model, "results/serving/tmmoe")   # SavedModel, signature `serve`
     served = load_served("results/serving/tmmoe")        # no replication code needed to call it
@@ -66,15 +66,15 @@ class Predictor:
 
     Args:
         model: a built model ``(batch, T, F) -> {"intent", "lon", "lat"}``.
-        jit_compile: compile with XLA (measured slower on CPU for TMMOE, see
-            ``docs/performance.md``; off by default).
+        jit_compile: compile with XLA (default; 4-10x faster at batch 1 on
+            CPU than the plain graph, see ``docs/performance.md``).
 
     Call with one window ``(T, F)`` (or ``(1, T, F)``); returns a dict of
     NumPy arrays without the batch axis: ``intent`` (3,), ``lon`` (30,),
     ``lat`` (30,).
     """
 
-    def __init__(self, model, jit_compile: bool = False):
+    def __init__(self, model, jit_compile: bool = True):
         self.model = model
         self.jit_compile = jit_compile
         self.steps, self.features = _window_shape(model)

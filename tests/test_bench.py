@@ -19,8 +19,8 @@ def test_bench_quick_prints_the_lines(tmp_path, capsys):
     assert re.search(r"^training throughput TMMOE separate LSTMs: +\d+\.\d samples/s$", out, re.M)
     assert re.search(r"^training throughput TMMOE fused LSTM: +\d+\.\d samples/s$", out, re.M)
     assert re.search(r"^training speedup fused vs separate: \d+\.\d\dx$", out, re.M)
-    assert re.search(r"^inference latency batch 1: +\d+\.\d\d ms", out, re.M)
-    assert re.search(r"^inference latency batch 16: +\d+\.\d\d ms", out, re.M)
+    assert re.search(r"^inference latency batch 1: fused +\d+\.\d\d ms, separate +\d+\.\d\d ms", out, re.M)
+    assert re.search(r"^inference latency batch 16: fused +\d+\.\d\d ms", out, re.M)
     assert re.search(r"^data processing wall time: 1\.3 min", out, re.M)
     assert re.search(r"^paper profile .*estimated \d+\.\d (s|min|h|d)$", out, re.M)
 

@@ -20,9 +20,9 @@ Per group ``g`` and time step ``t`` (gate order i, f, c, o as in
     c_t = f_t * c_{t-1} + i_t * tanh(z_t[c])           # eq. 6
     h_t = o_t * tanh(c_t)                              # eq. 5
 
-All groups share ``x_t``; the input product ``x_t W`` is one broadcast batched
-matmul ``(1, B, F) x (G, F, 4u)`` and the recurrent product one batched matmul
-``(G, B, u) x (G, u, 4u)`` per step. (Projecting the whole sequence at once,
+All groups share ``x_t``; the input product ``x_t W`` is one batched matmul
+``(G, B, F) x (G, F, 4u)`` (``x_t`` broadcast to every group) and the
+recurrent product one batched matmul ``(G, B, u) x (G, u, 4u)`` per step. (Projecting the whole sequence at once,
 ``(B, T, F) x (F, G * 4u)``, was measured slower on CPU: its ``(T, G, B, 4u)``
 intermediate does not fit in cache; see ``docs/performance.md``.)
 """
@@ -122,7 +122,10 @@ class FusedLSTM(keras.layers.Layer):
     def _step(self, x_t, h, c):
         """One time step for all groups: ``x_t`` (B, F), ``h``/``c`` (G, B, u)."""
         u = self.units
-        z = (ops.matmul(x_t[None], self.kernel) + ops.matmul(h, self.recurrent_kernel)
+        # x_t is shared by the groups; an explicit broadcast to (G, B, F) gives a
+        # plain batched matmul, which XLA compiles well (a broadcasting one it does not).
+        x_g = ops.broadcast_to(x_t[None], (self.groups, ops.shape(x_t)[0], x_t.shape[-1]))
+        z = (ops.matmul(x_g, self.kernel) + ops.matmul(h, self.recurrent_kernel)
              + self.bias[:, None, :])                                  # (G, B, 4u)
         i = ops.sigmoid(z[..., :u])                                     # eq. 7
         f = ops.sigmoid(z[..., u:2 * u])                                # eq. 8
