@@ -260,9 +260,19 @@ def test_citysim_npy_without_the_opt_in_flag(tmp_path):
 
 def test_npy_that_is_not_numpy(tmp_path):
     src = tmp_path / "lanes.npy"
-    src.write_bytes(pickle.dumps({"not": "numpy"}, protocol=2)[:1] + b"garbage")
+    src.write_text("lineId,x_ft,y_ft\n")
     dst = tmp_path / "out" / "lane_markings.csv"
-    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "10"), str(src))
+    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "10"), str(src),
+                       "is not a NumPy .npy file (no .npy or pickle header)", "give the lane file")
+    assert not dst.parent.exists()
+
+
+def test_broken_pickle_with_the_opt_in_flag(tmp_path):
+    src = tmp_path / "lanes.npy"
+    src.write_bytes(pickle.dumps({"lanes": [1, 2, 3]}, protocol=2)[:-5])   # a cut-short pickle
+    dst = tmp_path / "out" / "lane_markings.csv"
+    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "10", "--allow-pickle"), str(src),
+                       "could not be unpickled")
     assert not dst.parent.exists()
 
 

@@ -126,7 +126,8 @@ def _load_polygons(path: Path, allow_pickle: bool) -> list[np.ndarray]:
         arr = np.load(path, allow_pickle=False)
     except ValueError as exc:
         if "pickle" not in str(exc).lower():
-            raise InputError(f"is not a NumPy .npy file ({exc})", path=path) from None
+            raise InputError(f"is not a NumPy .npy file ({exc})", path=path,
+                             hint="give the lane file from the CitySim download") from None
         if not allow_pickle:
             raise InputError("holds a pickled object array; loading a pickle runs code stored in the file",
                              path=path, hint="rerun with --allow-pickle if you trust where the file comes "
@@ -134,9 +135,11 @@ def _load_polygons(path: Path, allow_pickle: bool) -> list[np.ndarray]:
         try:
             arr = np.load(path, allow_pickle=True)
         except Exception as exc:  # unpickling can fail in any way the file dictates
-            raise InputError(f"could not be unpickled ({type(exc).__name__}: {exc})", path=path) from None
+            raise InputError(f"could not be unpickled ({type(exc).__name__})", path=path,
+                             hint="the file is damaged or not a CitySim lane file; download it again") from None
     except (OSError, EOFError) as exc:
-        raise InputError(f"is not a NumPy .npy file ({exc})", path=path) from None
+        raise InputError(f"is not a NumPy .npy file ({exc})", path=path,
+                         hint="the file is damaged or cut short; download it again") from None
     if arr.dtype == object and arr.ndim == 0:
         arr = arr.item()
     items = list(arr.values()) if isinstance(arr, dict) else list(arr)
@@ -149,10 +152,12 @@ def _load_polygons(path: Path, allow_pickle: bool) -> list[np.ndarray]:
                              hint="expected a sequence of lane polygons, each (N, 2) image points") from None
         if len(poly) < 4 or not np.isfinite(poly).all():
             raise InputError(f"lane {k} has {len(poly)} points or non-finite values; a lane outline needs "
-                             "at least 4 finite points", path=path)
+                             "at least 4 finite points", path=path,
+                             hint="check that the file holds CitySim lane outlines")
         polygons.append(poly)
     if not polygons:
-        raise InputError("holds no lane polygon", path=path)
+        raise InputError("holds no lane polygon", path=path,
+                         hint="give the lane file from the CitySim download")
     return polygons
 
 
