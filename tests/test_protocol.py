@@ -304,7 +304,7 @@ def test_make_tables_smoke_is_reproducible(tmp_path):
     _make("tables", data, tmp_path / "b", "JOBS=2")
     files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*")
                    if p.suffix in (".json", ".csv", ".md") and not p.name.endswith(".timing.json")
-                   and p.name != "timings.csv")
+                   and not p.name.endswith(".timings.csv"))
     assert len(files) > 20
     for rel in files:
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel

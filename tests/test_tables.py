@@ -80,7 +80,7 @@ def test_table1_markdown_and_command(results, capsys):
     csv = (results / "table1.csv").read_bytes()
     assert tables.command(args) == 0
     assert (results / "table1.csv").read_bytes() == csv and (results / "table1.md").read_text() == md
-    assert (results / "timings.csv").exists()
+    assert (results / "table1.timings.csv").exists()
 
 
 def test_table2_removal_verdicts(results):

@@ -11,7 +11,7 @@ whether it beats the best baseline and whether the paper's claims (TMMOE beats
 LSTM, 6 s is best, removing a feature group hurts) hold on this data.
 
 The CSV and Markdown files hold no wall times, so identical runs give
-byte-identical tables; run times go to ``RESULTS_DIR/timings.csv``.
+byte-identical tables; run times go to ``RESULTS_DIR/table{1,2}.timings.csv``.
 """
 
 from __future__ import annotations
@@ -287,16 +287,16 @@ def table2_markdown(frame: pd.DataFrame, profile: profiles.Profile) -> str:
 
 
 # --- timings -----------------------------------------------------------------
-def write_timings(specs: list[plan.RunSpec], results_dir: Path) -> pd.DataFrame:
-    """``RESULTS_DIR/timings.csv``: wall time of each finished model run; returns the rows."""
+def write_timings(specs: list[plan.RunSpec], path: Path) -> pd.DataFrame:
+    """``path`` (e.g. ``RESULTS_DIR/table1.timings.csv``): wall time of each model run; returns the rows."""
     rows = []
     for s in specs:
-        p = s.path(results_dir).with_name(s.name + ".timing.json")
+        p = s.path(path.parent).with_name(s.name + ".timing.json")
         if p.exists():
             t = json.loads(p.read_text())
             rows.append({"run": s.name, "wall_s": t["wall_s"], "epochs": len(t["epoch_s"])})
     frame = pd.DataFrame(rows, columns=["run", "wall_s", "epochs"])
-    io.write_csv(Path(results_dir) / "timings.csv", frame)
+    io.write_csv(path, frame)
     return frame
 
 
@@ -324,9 +324,10 @@ def command(args: argparse.Namespace) -> int:
         raise InputError(f"unknown table '{args.table}'", hint="use table1 or table2")
     io.write_csv(results_dir / f"{args.table}.csv", frame)
     io.write_text(results_dir / f"{args.table}.md", md)
-    timings = write_timings(specs, results_dir)
+    timing_path = results_dir / f"{args.table}.timings.csv"
+    timings = write_timings(specs, timing_path)
     if not args.quiet:
         print(md)
     print(f"wrote {results_dir / args.table}.csv and .md; its {len(timings)} model runs took "
-          f"{timings['wall_s'].sum():.0f} s of run wall time in all (per run: {results_dir / 'timings.csv'})")
+          f"{timings['wall_s'].sum():.0f} s of run wall time in all (per run: {timing_path})")
     return 0
