@@ -190,7 +190,7 @@ help: ## list the targets
 	@grep -hE '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([^:]+):.*## (.*)/  \1\t\2/' | expand -t 18
 
 clean: ## remove results and figures (keeps data and .venv)
-	rm -rf results figures/*.png figures/*.pdf
+	rm -rf results figures/*.png figures/*.pdf figures/*/
 
 distclean: clean ## remove data and .venv too
 	rm -rf data $(VENV)
