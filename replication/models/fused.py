@@ -121,16 +121,18 @@ class FusedLSTM(keras.layers.Layer):
 
     def _step(self, x_t, h, c):
         """One time step for all groups: ``x_t`` (B, F), ``h``/``c`` (G, B, u)."""
-        u = self.units
         # x_t is shared by the groups; an explicit broadcast to (G, B, F) gives a
         # plain batched matmul, which XLA compiles well (a broadcasting one it does not).
         x_g = ops.broadcast_to(x_t[None], (self.groups, ops.shape(x_t)[0], x_t.shape[-1]))
         z = (ops.matmul(x_g, self.kernel) + ops.matmul(h, self.recurrent_kernel)
              + self.bias[:, None, :])                                  # (G, B, 4u)
-        i = ops.sigmoid(z[..., :u])                                     # eq. 7
-        f = ops.sigmoid(z[..., u:2 * u])                                # eq. 8
-        c = f * c + i * ops.tanh(z[..., 2 * u:3 * u])                   # eq. 6
-        o = ops.sigmoid(z[..., 3 * u:])                                 # eq. 9
+        # split, not four slices: a slice's gradient pads to the full (G, B, 4u)
+        # tensor, four times per step; split's gradient is one concatenation.
+        z_i, z_f, z_c, z_o = ops.split(z, 4, axis=-1)
+        i = ops.sigmoid(z_i)                                            # eq. 7
+        f = ops.sigmoid(z_f)                                            # eq. 8
+        c = f * c + i * ops.tanh(z_c)                                   # eq. 6
+        o = ops.sigmoid(z_o)                                            # eq. 9
         h = o * ops.tanh(c)                                             # eq. 5
         return h, c
 
