@@ -1,0 +1,76 @@
+"""Two clean ``make table1 PROFILE=smoke`` runs give byte-identical result files.
+
+Both runs read the same synthetic samples file (the data step's determinism is
+tested on its own in test_surrogate.py and test_processing_pipeline.py) and
+write to their own RESULTS_DIR; they run side by side, one job each. Result,
+history, prediction, baseline and table files must be equal byte for byte.
+Only the wall-time files (``*.timing.json``, ``table1.timings.csv``) and the
+``.keras`` models (Keras stores the save date in them) may differ.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+from protocol_fixtures import make_data_dir
+
+ROOT = Path(__file__).resolve().parent.parent
+_RUNS: dict[str, Path] = {}
+
+
+def _env() -> dict:
+    return {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "2", "PYTHONHASHSEED": "0"}
+
+
+def smoke_table1(tmp_path_factory, names=("a", "b")) -> dict[str, Path]:
+    """``make table1 PROFILE=smoke`` from clean into RESULTS_DIR ``name`` for each of ``names``.
+
+    Runs once per session and name (side by side, one job each) on one shared
+    synthetic samples file; returns ``{"data": DATA_DIR, name: RESULTS_DIR, ...}``.
+    """
+    if "data" not in _RUNS:
+        base = tmp_path_factory.mktemp("reproducibility")
+        data = make_data_dir(base / "data", durations=(6,), n_vehicles=30, windows=8)
+        (data / ".done").touch()      # the samples are given: make must not rerun `tmmoe data`
+        (base / "no-csv").mkdir()
+        _RUNS["data"] = data
+    data = _RUNS["data"]
+    procs = {}
+    for name in names:
+        if name in _RUNS:
+            continue
+        cmd = ["make", "--no-print-directory", "table1", "PROFILE=smoke", "JOBS=1", f"DATA_DIR={data}",
+               f"RESULTS_DIR={data.parent / name}", f"CITYSIM_DIR={data.parent / 'no-csv'}"]
+        procs[name] = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                       text=True, env=_env())
+    for name, proc in procs.items():
+        out, err = proc.communicate(timeout=1800)
+        assert proc.returncode == 0, out[-3000:] + err[-3000:]
+        assert "Table 1" in out
+        _RUNS[name] = data.parent / name
+    return dict(_RUNS)
+
+
+def _result_files(results_dir: Path) -> list[Path]:
+    return sorted(p.relative_to(results_dir) for p in results_dir.rglob("*")
+                  if p.is_file() and p.suffix in (".json", ".csv", ".md", ".npz")
+                  and not p.name.endswith((".timing.json", "timings.csv")))
+
+
+def test_two_clean_make_table1_smoke_runs_are_byte_identical(tmp_path_factory):
+    runs = smoke_table1(tmp_path_factory)
+    a, b = runs["a"], runs["b"]
+    files = _result_files(a)
+    assert _result_files(b) == files
+    runs_json = [f for f in files if f.parent.name == "runs" and f.name.count(".") == 1]
+    # smoke: 2 models x 2 splits x 2 folds model runs, plus the baselines of each (split, fold)
+    assert sum(f.name.startswith(("tmmoe_", "lstm_")) for f in runs_json) == 8, files
+    assert Path("table1.csv") in files and Path("table1.md") in files
+    for rel in files:
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+    # test-set predictions of every model run: equal bytes mean equal trained weights
+    assert sum(f.name.endswith(".predictions.npz") for f in files) == 8
+    # nothing half-written is left behind (atomic writes, finished runs clean their state)
+    assert not [p for p in a.rglob("*") if ".tmp" in p.name or p.name.endswith(".partial")]
