@@ -85,7 +85,7 @@ RUNS_MK      := $(RESULTS_DIR)/.runs-$(PROFILE).mk
 RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
                 $(filter-out %/tables.py %/plan.py,$(wildcard replication/experiments/*.py))
 TABLE_DEPS   := $(STAMP) replication/experiments/tables.py replication/experiments/plan.py
-NO_RUN_GOALS := help install clean distclean test test-all surrogate data
+NO_RUN_GOALS := help install clean distclean test test-all surrogate data bench
 # the jobs of `make table1`: the user's -j if given, else -j $(JOBS)
 PARALLEL     = case " $$MAKEFLAGS " in *" -j"*|*jobserver*) ;; *) par="-j $(JOBS)" ;; esac
 
@@ -174,6 +174,11 @@ $(call fig,fig16_sigmas) &: $(FIG_TMMOE) $(FIG_RESULTS)
 figures: ## Figs. 6-13 of the paper and three extras (PNG + PDF) -> FIGURES_DIR (figures/, figures/PROFILE)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(FIGURE_FILES)
 	@ls -1 $(FIGURES_DIR)/*.png
+
+# ---------------------------------------------------------------- benchmark
+.PHONY: bench
+bench: $(STAMP) ## training throughput separate vs fused, inference latency, processing wall time, paper-profile estimate
+	$(TMMOE) bench --data-dir $(DATA_DIR)
 
 # ---------------------------------------------------------------- tests
 .PHONY: test test-all

@@ -66,7 +66,7 @@ def test_output_shapes_for_each_input_length(duration_s):
 
 
 def test_layer_names_say_what_each_part_is():
-    names = {layer.name for layer in build_tmmoe((30, 4)).layers}
+    names = {layer.name for layer in build_tmmoe((30, 4), recurrence="separate").layers}
     expected = {"window", "shared_tcn", "experts"} | {f"expert_{i:02d}" for i in range(12)}
     for task in TASKS:
         expected |= {f"gate_lstm_{task}", f"gate_{task}", f"mix_{task}", f"tower_{task}", f"head_{task}"}
@@ -213,7 +213,7 @@ def test_trained_model_round_trips_through_keras_file(builder, tmp_path):
     make_trainer(model).fit(x, y, batch_size=8, epochs=1, verbose=0)  # moves weights and BN statistics
     loaded = assert_round_trip(model, x, tmp_path)
     if builder == "tmmoe":
-        assert loaded.recurrence == "separate" and loaded.dilations == model.dilations
+        assert loaded.recurrence == model.recurrence == "fused" and loaded.dilations == model.dilations
 
 
 def test_trainer_round_trips_with_its_sigmas(tmp_path):

@@ -10,7 +10,8 @@ Two interchangeable recurrences build the same block:
 * ``"separate"``: one ``keras.layers.LSTM`` per expert (``expert_00`` ...),
   stacked by :class:`StackExperts` into ``(batch, n, units)``;
 * ``"fused"``: one ``replication.models.fused.FusedLSTM(units, groups=n)``,
-  numerically equal to ``n`` separate LSTMs and faster on CPU.
+  numerically equal to ``n`` separate LSTMs; the default, about 1.1x faster
+  training on 2 CPU cores (docs/performance.md).
 """
 
 from __future__ import annotations

@@ -89,8 +89,8 @@ class TMMOE(keras.Model):
             ("{2^1, ..., 2^n}, which depends on the input time series length").
         tower_units: units of each task tower ("The FCN layer for each task
             consists of 64 units ... ReLU").
-        recurrence: ``"separate"`` (one Keras LSTM per expert and gate) or
-            ``"fused"`` (``replication.models.fused.FusedLSTM``, same numbers).
+        recurrence: ``"fused"`` (default; ``replication.models.fused.FusedLSTM``)
+            or ``"separate"`` (one Keras LSTM per expert and gate), same numbers.
         **kwargs: ``name``, ``trainable``.
 
     Example:
@@ -101,7 +101,7 @@ class TMMOE(keras.Model):
 
     def __init__(self, timesteps, features, num_experts=12, expert_units=64, tcn_filters=64,
                  tcn_kernel_size=2, tcn_stacks=1, dilations=None, tower_units=64,
-                 recurrence="separate", **kwargs):
+                 recurrence="fused", **kwargs):
         timesteps, features = check_input_shape((timesteps, features))
         check_recurrence(recurrence)
         if dilations is None:
@@ -213,7 +213,7 @@ def convert_recurrence(model: TMMOE, recurrence: str) -> TMMOE:
 
 def build_tmmoe(input_shape, num_experts: int = 12, expert_units: int = 64, tcn_filters: int = 64,
                 tcn_kernel_size: int = 2, tcn_stacks: int = 1, dilations=None, tower_units: int = 64,
-                recurrence: str = "separate", name: str = "tmmoe") -> TMMOE:
+                recurrence: str = "fused", name: str = "tmmoe") -> TMMOE:
     """Build the TMMOE predictive model with the paper's hyper-parameters.
 
     Args:
@@ -224,7 +224,9 @@ def build_tmmoe(input_shape, num_experts: int = 12, expert_units: int = 64, tcn_
         tcn_stacks: 1 ("one stack of residual blocks").
         dilations: ``None``: ``tcn_dilations(timesteps)`` ("{2^1, ..., 2^n}").
         tower_units: 64 ("The FCN layer for each task consists of 64 units").
-        recurrence: ``"separate"`` or ``"fused"`` (see :mod:`replication.models.experts`).
+        recurrence: ``"fused"`` (default: one grouped recurrence for the 12 experts and
+            one for the 3 gates; a matter of speed only) or ``"separate"`` (one Keras LSTM
+            each); same function (see :mod:`replication.models.experts`).
         name: model name.
 
     Returns:
