@@ -27,7 +27,9 @@ from replication.data.citysim import FEET_COLUMNS, REQUIRED_COLUMNS, read_trajec
 from replication.errors import InputError
 from replication.processing import features as ft
 
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: the same examples on every run (same seed, same result); no example database on disk
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.too_slow])
 
 
 # --- reader --------------------------------------------------------------------------------
