@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -47,6 +48,23 @@ def run_name(model: str, duration: int, split: str, fold: int, drop: str | None 
     """File stem of a run, e.g. ``tmmoe_6s_random_f0`` or ``tmmoe_6s_vehicle_f1_no-coupling``."""
     name = f"{model}_{int(duration)}s_{split}_f{int(fold)}"
     return f"{name}_no-{drop}" if drop else name
+
+
+def set_threads(tf, threads: int) -> None:
+    """Fix TensorFlow's intra- and inter-op thread counts for this process.
+
+    TensorFlow accepts this only before its runtime starts. A run started
+    inside a process that already used TensorFlow (a notebook, the test suite)
+    keeps the process's thread counts, which are then reported on stderr.
+    """
+    try:
+        tf.config.threading.set_intra_op_parallelism_threads(threads)
+        tf.config.threading.set_inter_op_parallelism_threads(threads)
+    except RuntimeError:
+        current = tf.config.threading.get_intra_op_parallelism_threads()
+        if current != threads:
+            print(f"note: TensorFlow already initialised with {current or 'default'} threads; "
+                  f"the profile asks for {threads}", file=sys.stderr)
 
 
 def run_seed(model: str, duration: int, split: str, fold: int, drop: str | None = None) -> int:
@@ -153,8 +171,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
 
     import tensorflow as tf
 
-    tf.config.threading.set_intra_op_parallelism_threads(profile.threads)
-    tf.config.threading.set_inter_op_parallelism_threads(profile.threads)
+    set_threads(tf, profile.threads)
     seed = config.set_global_seed(run_seed(args.model, args.duration, args.split, args.fold, args.drop))
 
     import keras
