@@ -23,8 +23,7 @@ import pandas as pd
 import pytest
 
 from replication import config
-from test_processing_pipeline import M_TO_FT, _citysim_csv
-from test_processing_toys import W, lane_change_profile, make_markings, vehicle
+from test_processing_toys import W, citysim_csv, make_markings, markings_csv, toy_traffic, vehicle
 
 ROOT = Path(__file__).resolve().parent.parent
 TMMOE = ROOT / ".venv" / "bin" / "tmmoe"
@@ -32,24 +31,14 @@ TMMOE = ROOT / ".venv" / "bin" / "tmmoe"
 
 # --- a valid source directory and ways to break it ---------------------------------
 def _valid_tracks() -> pd.DataFrame:
-    t = np.arange(0, 27, 1 / 30)
-    cars = [vehicle(1, t, 10 + 25 * t, lane_change_profile(t, 14.0, 3.0, 0.5 * W, +1)),
-            vehicle(2, t, 40 + 24 * t, lane_change_profile(t, 16.0, 2.5, 1.5 * W, -1)),
-            vehicle(3, t, 25 * t, np.full_like(t, 1.5 * W)),
-            vehicle(4, t, 60 + 23 * t, np.full_like(t, 2.5 * W))]
-    return pd.concat(cars, ignore_index=True)
-
-
-def _markings_csv(markings: pd.DataFrame) -> pd.DataFrame:
-    return pd.DataFrame({"lineId": markings["line_id"], "x_ft": markings["x"] * M_TO_FT,
-                         "y_ft": markings["y"] * M_TO_FT})
+    return toy_traffic(westbound=False)
 
 
 @pytest.fixture(scope="module")
 def valid(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("valid")
-    _citysim_csv(_valid_tracks()).to_csv(d / "rec1.csv", index=False)
-    _markings_csv(make_markings(noise=0.1)).to_csv(d / "lane_markings.csv", index=False)
+    citysim_csv(_valid_tracks()).to_csv(d / "rec1.csv", index=False)
+    markings_csv(make_markings(noise=0.1)).to_csv(d / "lane_markings.csv", index=False)
     return d
 
 
@@ -221,7 +210,7 @@ def test_source_without_lane_markings(source, tmp_path):
 def test_lane_marking_line_with_too_few_points(source, tmp_path):
     m = make_markings(noise=0.1)
     few = pd.concat([m[m.line_id != "E2"], m[m.line_id == "E2"].head(2)], ignore_index=True)
-    _markings_csv(few).to_csv(source / "lane_markings.csv", index=False)
+    markings_csv(few).to_csv(source / "lane_markings.csv", index=False)
     row = int(np.flatnonzero(few.line_id.to_numpy() == "E2")[0]) + 2
     run_data(source, tmp_path / "out", str(source / "lane_markings.csv"), f"row {row}", "column 'lineId'",
              "line 'E2' has 2 point(s), at least 3 are needed", "pick 8 to 10 points along every marking")
@@ -229,7 +218,7 @@ def test_lane_marking_line_with_too_few_points(source, tmp_path):
 
 def test_lane_markings_with_too_few_lines(source, tmp_path):
     m = make_markings(noise=0.1)
-    _markings_csv(m[m.line_id.isin(["E0", "E1", "E2"])]).to_csv(source / "lane_markings.csv", index=False)
+    markings_csv(m[m.line_id.isin(["E0", "E1", "E2"])]).to_csv(source / "lane_markings.csv", index=False)
     run_data(source, tmp_path / "out", str(source / "lane_markings.csv"), "column 'lineId'",
              "has 3 marking line(s), at least 4 are needed", "add every road edge and lane divider")
 
@@ -301,7 +290,7 @@ def test_unusable_tracks_are_skipped_and_counted(source, tmp_path):
         vehicle(12, t_leave, 30 + 25 * t_leave, 0.5 * W - 0.6 * t_leave),
         vehicle(13, t_brief, 300 + 25 * t_brief, np.full_like(t_brief, 0.5 * W)),
     ], ignore_index=True)
-    _citysim_csv(pd.concat([_valid_tracks(), extra], ignore_index=True)).to_csv(source / "rec1.csv", index=False)
+    citysim_csv(pd.concat([_valid_tracks(), extra], ignore_index=True)).to_csv(source / "rec1.csv", index=False)
     out = tmp_path / "out"
     r = tmmoe("data", "--source", source, "--data-dir", out, "--durations", "6", "--lane-keepers", "10")
     assert r.returncode == 0, r.stderr[-3000:]

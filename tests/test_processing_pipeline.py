@@ -8,45 +8,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replication import cli, config
+from replication import cli
 from replication.processing import samples
-from test_processing_toys import W, lane_change_profile, make_markings, vehicle
+from test_processing_toys import citysim_csv, make_markings, markings_csv, toy_traffic
 
 pytest.importorskip("replication.data.citysim")
-
-M_TO_FT = 1.0 / config.FT_TO_M
-
-
-def _citysim_csv(tracks: pd.DataFrame) -> pd.DataFrame:
-    """The reader contract turned back into CitySim columns (feet, mph)."""
-    out = pd.DataFrame({"frameNum": tracks["frame"], "carId": tracks["car_id"]})
-    pairs = {"carCenter": ("x", "y"), "head": ("head_x", "head_y"), "tail": ("tail_x", "tail_y"),
-             **{f"boundingBox{i}": (f"bb{i}_x", f"bb{i}_y") for i in range(1, 5)}}
-    for name, (cx, cy) in pairs.items():
-        out[f"{name}X"] = (tracks[cx] * M_TO_FT * 10).round(0)      # pixels at 10 px/ft
-        out[f"{name}Y"] = (tracks[cy] * M_TO_FT * 10).round(0)
-        out[f"{name}Xft"] = tracks[cx] * M_TO_FT
-        out[f"{name}Yft"] = tracks[cy] * M_TO_FT
-    out["carCenterLat"], out["carCenterLon"] = tracks["lat"], tracks["lon"]
-    out["speed"] = tracks["speed"] / config.MPH_TO_MS
-    out["heading"], out["course"], out["laneId"] = tracks["heading"], tracks["course"], tracks["lane_id"]
-    return out
-
 
 @pytest.fixture(scope="module")
 def source(tmp_path_factory):
     d = tmp_path_factory.mktemp("citysim")
-    t = np.arange(0, 27, 1 / 30)
-    cars = [vehicle(1, t, 10 + 25 * t, lane_change_profile(t, 14.0, 3.0, 0.5 * W, +1)),
-            vehicle(2, t, 40 + 24 * t, lane_change_profile(t, 16.0, 2.5, 1.5 * W, -1)),
-            vehicle(3, t, 25 * t, np.full_like(t, 1.5 * W)),
-            vehicle(4, t, 60 + 23 * t, np.full_like(t, 2.5 * W)),
-            vehicle(5, t, 20 + 26 * t, np.full_like(t, 0.5 * W), direction="-x")]
-    tracks = pd.concat(cars, ignore_index=True)
-    _citysim_csv(tracks).to_csv(d / "rec1.csv", index=False)
-    m = make_markings(noise=0.1)
-    pd.DataFrame({"lineId": m["line_id"], "x_ft": m["x"] * M_TO_FT, "y_ft": m["y"] * M_TO_FT}) \
-        .to_csv(d / "lane_markings.csv", index=False)
+    citysim_csv(toy_traffic()).to_csv(d / "rec1.csv", index=False)
+    markings_csv(make_markings(noise=0.1)).to_csv(d / "lane_markings.csv", index=False)
     return d
 
 

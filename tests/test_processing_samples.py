@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from replication import config
 from replication.processing import pipeline, samples
-from test_processing_toys import W, lane_change_profile, make_markings, vehicle
+from test_processing_toys import make_markings, toy_traffic
 
 
 def test_window_ends_stop_before_lce_and_leave_the_horizon():
@@ -21,13 +20,7 @@ def test_window_ends_stop_before_lce_and_leave_the_horizon():
 
 
 def _tracks():
-    t = np.arange(0, 27, 1 / 30)
-    cars = [vehicle(1, t, 10 + 25 * t, lane_change_profile(t, 14.0, 3.0, 0.5 * W, +1)),
-            vehicle(2, t, 40 + 24 * t, lane_change_profile(t, 16.0, 2.5, 1.5 * W, -1)),
-            vehicle(3, t, 25 * t, np.full_like(t, 1.5 * W)),
-            vehicle(4, t, 60 + 23 * t, np.full_like(t, 2.5 * W)),
-            vehicle(5, t, 20 + 26 * t, np.full_like(t, 0.5 * W), direction="-x")]
-    return pd.concat(cars, ignore_index=True).sort_values(["recording", "car_id", "frame"]).reset_index(drop=True)
+    return toy_traffic().sort_values(["recording", "car_id", "frame"]).reset_index(drop=True)
 
 
 @pytest.fixture(scope="module")

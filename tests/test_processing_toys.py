@@ -84,6 +84,48 @@ def lane_change_profile(t, t0, duration, d_from, side):
     return d_from + side * W * 0.5 * (1.0 - np.cos(np.pi * u))
 
 
+def toy_traffic(westbound: bool = True) -> pd.DataFrame:
+    """27 s of toy traffic: a right and a left lane change and lane keepers.
+
+    Cars 1 and 2 change lane (right at 14 s over 3 s, left at 16 s over
+    2.5 s), cars 3 and 4 keep their lanes, all towards +x; with ``westbound``
+    car 5 keeps its lane towards -x.
+    """
+    t = np.arange(0, 27, 1 / 30)
+    cars = [vehicle(1, t, 10 + 25 * t, lane_change_profile(t, 14.0, 3.0, 0.5 * W, +1)),
+            vehicle(2, t, 40 + 24 * t, lane_change_profile(t, 16.0, 2.5, 1.5 * W, -1)),
+            vehicle(3, t, 25 * t, np.full_like(t, 1.5 * W)),
+            vehicle(4, t, 60 + 23 * t, np.full_like(t, 2.5 * W))]
+    if westbound:
+        cars.append(vehicle(5, t, 20 + 26 * t, np.full_like(t, 0.5 * W), direction="-x"))
+    return pd.concat(cars, ignore_index=True)
+
+
+M_TO_FT = 1.0 / config.FT_TO_M
+
+
+def citysim_csv(tracks: pd.DataFrame) -> pd.DataFrame:
+    """The reader contract turned back into CitySim columns (feet, mph)."""
+    out = pd.DataFrame({"frameNum": tracks["frame"], "carId": tracks["car_id"]})
+    pairs = {"carCenter": ("x", "y"), "head": ("head_x", "head_y"), "tail": ("tail_x", "tail_y"),
+             **{f"boundingBox{i}": (f"bb{i}_x", f"bb{i}_y") for i in range(1, 5)}}
+    for name, (cx, cy) in pairs.items():
+        out[f"{name}X"] = (tracks[cx] * M_TO_FT * 10).round(0)      # pixels at 10 px/ft
+        out[f"{name}Y"] = (tracks[cy] * M_TO_FT * 10).round(0)
+        out[f"{name}Xft"] = tracks[cx] * M_TO_FT
+        out[f"{name}Yft"] = tracks[cy] * M_TO_FT
+    out["carCenterLat"], out["carCenterLon"] = tracks["lat"], tracks["lon"]
+    out["speed"] = tracks["speed"] / config.MPH_TO_MS
+    out["heading"], out["course"], out["laneId"] = tracks["heading"], tracks["course"], tracks["lane_id"]
+    return out
+
+
+def markings_csv(markings: pd.DataFrame) -> pd.DataFrame:
+    """``make_markings`` output as the ``lane_markings.csv`` columns (feet)."""
+    return pd.DataFrame({"lineId": markings["line_id"], "x_ft": markings["x"] * M_TO_FT,
+                         "y_ft": markings["y"] * M_TO_FT})
+
+
 def test_vehicle_box_is_consistent():
     t = np.arange(0, 3, 1 / 30)
     v = vehicle(1, t, 10 + 25 * t, np.full_like(t, 1.5 * W))
