@@ -271,8 +271,17 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
     # within float tolerance (tests/test_predict.py).
     scaled = models.scaled_predictor(net, norm, samples.feature_names)
 
+    # One graph for every batch size: the test and the validation set each end in a partial
+    # batch of its own size, for which Keras' predict would trace the network again (seconds per
+    # run). The same batches through the same network: the same values, bit for bit.
+    @tf.function(input_signature=[tf.TensorSpec((None, *input_shape), tf.float32)])
+    def forward(batch):
+        return net(batch, training=False)
+
     def predict(x, s):
-        p = net.predict(x, batch_size=profile.batch_size, verbose=0)
+        batches = [forward(np.asarray(x[i:i + profile.batch_size], np.float32))
+                   for i in range(0, len(x), profile.batch_size)]
+        p = {task: np.concatenate([b[task].numpy() for b in batches]) for task in batches[0]}
         lon, lat = norm.inverse_target("lon", p["lon"]), norm.inverse_target("lat", p["lat"])
         return np.asarray(p["intent"], np.float32), lon, lat, metrics.evaluate(
             y_intent=s.y_intent, prob=p["intent"], y_lon=s.y_lon, lon=lon, y_lat=s.y_lat, lat=lat)
