@@ -238,9 +238,12 @@ notebooks: $(NB_STAMP) ## JupyterLab on notebooks/ for PROFILE's data and result
 	$(VENV)/bin/jupyter lab --ServerApp.root_dir=notebooks --port=$(NB_PORT) $(NB_ROOT) $(NB_ARGS)
 
 # ---------------------------------------------------------------- tests
+# make test spreads the tests over TEST_JOBS pytest-xdist workers, one test module
+# (or the modules sharing a fixture) per unit of work (tests/conftest.py)
+TEST_JOBS    ?= $(JOBS)
 .PHONY: test test-unit
-test: $(STAMP) ## run the whole test suite: unit, e2e and slow tests (markers: pyproject.toml)
-	$(PY) -m pytest -q --durations=15
+test: $(STAMP) ## run the whole test suite: unit, e2e and slow tests, TEST_JOBS at a time (markers: pyproject.toml)
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder --durations=15
 
 test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit, 75-100 s on 2 cores)
 	$(PY) -m pytest -q -m unit

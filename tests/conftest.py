@@ -7,6 +7,13 @@ builds the smoke outputs with make). Every other test is ``unit``: in-process,
 on toy inputs. A unit test that starts Python, the tmmoe CLI, make or SUMO
 fails and names the process, so the tiers keep their meaning. ``make test``
 runs all of them; ``pytest -m unit`` (``make test-unit``) is the quick check.
+
+``make test`` spreads the tests over the cores with pytest-xdist
+(``--dist loadgroup``): each test module is one unit of work, so its module
+fixtures are built once; modules that share a session fixture (the smoke
+outputs of ``make figures``, the smoke ``make table1`` runs) form one unit;
+the units holding a slow test are handed out first, so that no long test
+starts last. Run without ``-n``, the same order holds.
 """
 
 from __future__ import annotations
@@ -25,10 +32,42 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 E2E_PROGRAMS = ("python", "tmmoe", "make", "sumo", "netconvert", "duarouter", "jupyter", "ray")
 
 
+# modules that share a session fixture run as one unit of work on one xdist worker
+# (tests/test_tiers.py checks that every module calling one of these builders is listed)
+SHARED_UNITS = {
+    # figure_fixtures.smoke_outputs: `make figures PROFILE=smoke` on a SUMO surrogate
+    "test_figures": "smoke-figures", "test_notebooks": "smoke-figures", "test_processing_pipeline": "smoke-figures",
+    # test_reproducibility.smoke_table1: clean `make table1 PROFILE=smoke` runs
+    "test_reproducibility": "smoke-table1", "test_resume": "smoke-table1", "test_engine": "smoke-table1",
+}  # in a shared unit the modules run in this order
+
+
+def _unit_of_work(item) -> str:
+    module = Path(str(item.fspath)).stem
+    return SHARED_UNITS.get(module, module)
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group marks
 def pytest_collection_modifyitems(items):
     for item in items:
         if item.get_closest_marker("e2e") is None and item.get_closest_marker("slow") is None:
             item.add_marker(pytest.mark.unit)
+        item.add_marker(pytest.mark.xdist_group(_unit_of_work(item)))
+    # units holding a slow test first, then those holding an end-to-end test, then the rest;
+    # a unit's tests stay together and in their order
+    units: dict[str, list] = {}
+    for item in items:
+        units.setdefault(_unit_of_work(item), []).append(item)
+    order = list(SHARED_UNITS)
+    for unit in units.values():
+        unit.sort(key=lambda item: order.index(m) if (m := Path(str(item.fspath)).stem) in order else 0)
+
+    def weight(unit):
+        marks = {m for item in units[unit] for m in ("slow", "e2e") if item.get_closest_marker(m)}
+        # the shared units are the longest (each builds a smoke pipeline with make)
+        return (0 if "slow" in marks else 1 if "e2e" in marks else 2, unit not in SHARED_UNITS.values())
+
+    items[:] = [item for unit in sorted(units, key=weight) for item in units[unit]]
 
 
 def _program(args) -> str:

@@ -143,8 +143,9 @@ def test_the_wheel_installs_and_predicts_in_a_fresh_venv(tmp_path):
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=True).create(env_dir)
     py, tmmoe = env_dir / "bin" / "python", env_dir / "bin" / "tmmoe"
-    proc = subprocess.run([str(py), "-m", "pip", "install", "--quiet", str(wheel)], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=1800)
+    # --no-compile: the installed files are the same; Python compiles what it imports on first use
+    proc = subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-compile", str(wheel)],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-3000:]
     work = tmp_path / "work"
     work.mkdir()

@@ -179,17 +179,24 @@ def test_trainer_logs_the_contract_keys_and_shares_weights():
     assert set(model.predict(x, verbose=0)) == set(TASKS)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("builder", ["tmmoe", "lstm"])
-def test_a_few_steps_reduce_the_loss(builder):
+@pytest.fixture(scope="module", params=["tmmoe", "lstm"])
+def trained(request):
+    """A toy model of each kind trained 15 epochs (its losses before and after), shared by the
+    training and the saving test: one graph trace per model kind instead of two."""
+    builder = request.param
     config.set_global_seed(config.derive_seed("test_models", "reduce", builder))
     x, y = toy_data(32, SHORT, 4, label="reduce")
     model = build_tmmoe((SHORT, 4), **TINY) if builder == "tmmoe" else build_lstm((SHORT, 4), encoder_units=8, tower_units=8)
     trainer = make_trainer(model, learning_rate=1e-2)
     start = trainer.evaluate(x, y, batch_size=32, verbose=0, return_dict=True)["loss"]
-    trainer.fit(x, y, batch_size=32, epochs=15, verbose=0)
+    trainer.fit(x, y, batch_size=32, epochs=15, verbose=0)  # moves weights and BN statistics
     end = trainer.evaluate(x, y, batch_size=32, verbose=0, return_dict=True)["loss"]
-    assert end < start - 0.1, (start, end)
+    return {"model": model, "x": x, "start": start, "end": end}
+
+
+@pytest.mark.slow
+def test_a_few_steps_reduce_the_loss(trained):
+    assert trained["end"] < trained["start"] - 0.1, (trained["start"], trained["end"])
 
 
 def test_same_seed_same_initial_weights():
@@ -204,13 +211,10 @@ def test_same_seed_same_initial_weights():
 # --- saving ---------------------------------------------------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize("builder", ["tmmoe", "lstm"])
-def test_trained_model_round_trips_through_keras_file(builder, tmp_path):
-    x, y = toy_data(16, SHORT, 4, label="save")
-    model = build_tmmoe((SHORT, 4), **TINY) if builder == "tmmoe" else build_lstm((SHORT, 4), encoder_units=8, tower_units=8)
-    make_trainer(model).fit(x, y, batch_size=8, epochs=1, verbose=0)  # moves weights and BN statistics
-    loaded = assert_round_trip(model, x, tmp_path)
-    if builder == "tmmoe":
+def test_trained_model_round_trips_through_keras_file(trained, tmp_path):
+    model = trained["model"]
+    loaded = assert_round_trip(model, trained["x"], tmp_path)
+    if model.name == "tmmoe":
         assert loaded.dilations == model.dilations
 
 
