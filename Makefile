@@ -239,7 +239,8 @@ notebooks: $(NB_STAMP) ## JupyterLab on notebooks/ for PROFILE's data and result
 
 # ---------------------------------------------------------------- tests
 # make test spreads the tests over TEST_JOBS pytest-xdist workers, one test module
-# (or the modules sharing a fixture) per unit of work (tests/conftest.py)
+# (or the modules sharing a fixture) per unit of work (tests/conftest.py);
+# TEST_JOBS=0 runs them all in one process
 TEST_JOBS    ?= $(JOBS)
 .PHONY: test test-unit
 test: $(STAMP) ## run the whole test suite: unit, e2e and slow tests, TEST_JOBS at a time (markers: pyproject.toml)
