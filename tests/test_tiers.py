@@ -45,3 +45,21 @@ def test_every_module_that_builds_a_shared_smoke_fixture_runs_in_its_unit():
         for call, unit in builders.items():
             if call in text and f"def {call}" not in text:
                 assert conftest.SHARED_UNITS.get(path.stem) == unit, (path.name, call)
+
+
+@pytest.mark.e2e
+def test_units_of_work_run_slow_first_and_stay_whole(pytester):
+    """Collection order: the shared units holding a slow test, other slow units, then the rest;
+    a shared unit's modules in the order of conftest.SHARED_UNITS (the fixture's builder first)."""
+    pytester.makeconftest(CONFTEST.read_text())
+    pytester.makeini("[pytest]\nmarkers =\n    unit: u\n    e2e: e\n    slow: s\n    xdist_group: g\n")
+    pytester.makepyfile(
+        test_a="def test_a1(): pass\ndef test_a2(): pass\n",
+        test_b="import pytest\n@pytest.mark.slow\ndef test_b1(): pass\ndef test_b2(): pass\n",
+        test_engine="def test_e(): pass\n",
+        test_reproducibility="import pytest\n@pytest.mark.slow\ndef test_r(): pass\n",
+    )
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-p", "no:xdist", "--collect-only", "-q")
+    ids = [line for line in result.stdout.lines if "::" in line]
+    assert ids == ["test_reproducibility.py::test_r", "test_engine.py::test_e", "test_b.py::test_b1",
+                   "test_b.py::test_b2", "test_a.py::test_a1", "test_a.py::test_a2"], result.stdout.lines
