@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, datafiles, io, versions
+from replication import config, datafiles, io, serving, versions
 from replication.errors import InputError
 from replication.experiments import checkpoint, dataset, lock, metrics, profiles, status
 from replication.experiments.plan import RunFiles
@@ -274,9 +274,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
     # One graph for every batch size: the test and the validation set each end in a partial
     # batch of its own size, for which Keras' predict would trace the network again (seconds per
     # run). The same batches through the same network: the same values, bit for bit.
-    @tf.function(input_signature=[tf.TensorSpec((None, *input_shape), tf.float32)])
-    def forward(batch):
-        return net(batch, training=False)
+    forward = serving.compiled_call(net)
 
     def predict(x, s):
         batches = [forward(np.asarray(x[i:i + profile.batch_size], np.float32))
