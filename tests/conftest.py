@@ -42,31 +42,31 @@ SHARED_UNITS = {
 }  # in a shared unit the modules run in this order
 
 
-def _unit_of_work(item) -> str:
-    module = Path(str(item.fspath)).stem
-    return SHARED_UNITS.get(module, module)
+def _module(item) -> str:
+    return Path(str(item.fspath)).stem
 
 
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group marks
 def pytest_collection_modifyitems(items):
+    units: dict[str, list] = {}
     for item in items:
         if item.get_closest_marker("e2e") is None and item.get_closest_marker("slow") is None:
             item.add_marker(pytest.mark.unit)
-        item.add_marker(pytest.mark.xdist_group(_unit_of_work(item)))
-    # units holding a slow test first, then those holding an end-to-end test, then the rest;
-    # a unit's tests stay together and in their order
-    units: dict[str, list] = {}
-    for item in items:
-        units.setdefault(_unit_of_work(item), []).append(item)
+        unit = SHARED_UNITS.get(_module(item), _module(item))
+        item.add_marker(pytest.mark.xdist_group(unit))
+        units.setdefault(unit, []).append(item)
+    # a shared unit's modules in the order of SHARED_UNITS (a stable sort keeps each module's order)
     order = list(SHARED_UNITS)
     for unit in units.values():
-        unit.sort(key=lambda item: order.index(m) if (m := Path(str(item.fspath)).stem) in order else 0)
+        unit.sort(key=lambda item: order.index(m) if (m := _module(item)) in order else 0)
 
     def weight(unit):
         marks = {m for item in units[unit] for m in ("slow", "e2e") if item.get_closest_marker(m)}
         # the shared units are the longest (each builds a smoke pipeline with make)
         return (0 if "slow" in marks else 1 if "e2e" in marks else 2, unit not in SHARED_UNITS.values())
 
+    # units holding a slow test first, then those holding an end-to-end test, then the rest;
+    # a unit's tests stay together
     items[:] = [item for unit in sorted(units, key=weight) for item in units[unit]]
 
 
