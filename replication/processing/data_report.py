@@ -233,10 +233,10 @@ def _steady_steps(g: pd.DataFrame, offset: np.ndarray, car: np.ndarray) -> np.nd
     starts or ends outside the image), speeds below ``STEADY_MIN_SPEED`` (the queue of the
     downstream bottleneck) and the first and last ``STEADY_TRIM_S`` of a track (the moving
     average's ends)."""
-    by_car = pd.DataFrame({"o": offset, "t": g["t"].to_numpy(float)}).groupby(car)
+    t = g["t"].to_numpy(float)
+    by_car = pd.DataFrame({"o": offset, "t": t}).groupby(car)
     low, high = by_car.transform("min"), by_car.transform("max")
     span = (high["o"] - low["o"]).to_numpy()
-    t = g["t"].to_numpy(float)
     since, until = t - low["t"].to_numpy(), high["t"].to_numpy() - t
     return ((span <= STEADY_SPAN_M) & (g["v_lon"].to_numpy(float) >= STEADY_MIN_SPEED)
             & (since >= STEADY_TRIM_S) & (until >= STEADY_TRIM_S))
