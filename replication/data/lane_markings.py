@@ -23,6 +23,7 @@ resampled to ``--points`` points (8 to 10, as in the paper).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -254,68 +255,157 @@ def _check_npy_header(path: Path) -> None:
                          hint="the file is damaged or cut short; download it again")
 
 
-def _sides(poly: np.ndarray, axis: np.ndarray) -> list[np.ndarray]:
-    """The two long sides of a lane outline: the ring cut at its extremes along ``axis``."""
-    s = poly @ axis
-    a, b = int(np.argmin(s)), int(np.argmax(s))
-    ring = np.r_[poly, poly]
-    i0, i1 = min(a, b), max(a, b)
-    one = poly[i0:i1 + 1]
-    other = ring[i1 + 1:i0 + len(poly)]          # both extremes already belong to `one`
-    return [one, other] if len(other) >= 2 else [one]
+SIDE_ANGLE_DEG = 45.0
+"""An outline edge more than this from the road axis belongs to an end cap, not to a long side."""
+THROUGH_SHARE = 0.8
+"""An outline spanning less than this share of the longest one is a partial lane (ramp, taper, weaving
+piece): the package's scope is a basic segment, as the paper's, so it is left out with a note."""
+MERGE_OVERLAP = 0.5
+"""Two sides are compared where both exist; they must share at least this share of the shorter one."""
 
 
-def polygons_to_markings(polygons: list[np.ndarray], points: int = 10) -> pd.DataFrame:
-    """Marking lines (``lineId,x_ft,y_ft``) from lane outlines given in image feet.
-
-    Lines are numbered from 1 in order of their lateral position (image top
-    first for a roughly horizontal road).
-    """
+def _road_frame(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centre, axis (dominant image component positive) and normal (offsets growing down the image)."""
     allp = np.concatenate(polygons)
     centre = allp.mean(axis=0)
     _, _, vt = np.linalg.svd(allp - centre, full_matrices=False)
-    axis = vt[0] if abs(vt[0][0]) >= abs(vt[0][1]) else vt[0]
-    if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):
+    axis = vt[0]
+    if axis[int(np.argmax(np.abs(axis)))] < 0:
         axis = -axis
     normal = np.array([-axis[1], axis[0]])
-    if normal[1] < 0:
-        normal = -normal                          # offsets grow down the image
+    if normal[1] < 0 or (normal[1] == 0 and normal[0] < 0):
+        normal = -normal
+    return centre, axis, normal
+
+
+def outline_sides(poly: np.ndarray, axis: np.ndarray) -> list[np.ndarray] | str:
+    """The two long sides of a lane outline, without its end caps.
+
+    Every edge of the closed outline is classified by its direction: within
+    :data:`SIDE_ANGLE_DEG` of the road axis it runs along the lane, otherwise
+    it is part of an end cap. A lane outline has exactly two runs of each;
+    the two along-runs (corner vertices included) are the sides.
+
+    Returns:
+        The two sides (vertices in outline order), or a sentence saying why
+        the outline has no such two sides.
+    """
+    ring = poly[np.r_[np.flatnonzero(np.any(np.diff(np.r_[poly, poly[:1]], axis=0) != 0, axis=1))]]
+    n = len(ring)
+    if n < 4:
+        return f"has {n} distinct vertices, a lane outline needs 4 at least"
+    edges = np.roll(ring, -1, axis=0) - ring
+    cos = np.abs(edges @ axis) / np.linalg.norm(edges, axis=1)
+    along = cos >= math.cos(math.radians(SIDE_ANGLE_DEG))
+    if along.all() or not along.any():
+        return "has no end caps across the road" if along.all() else "has no side along the road"
+    start = int(np.flatnonzero(~along & np.roll(along, -1))[0]) + 1   # first along edge after a cap
+    runs, k = [], 0
+    while k < n:
+        j = (start + k) % n
+        if along[j]:
+            m = k
+            while m < n and along[(start + m) % n]:
+                m += 1
+            runs.append([(start + i) % n for i in range(k, m + 1)])     # its vertices: edges k..m-1
+            k = m
+        else:
+            k += 1
+    if len(runs) != 2:
+        return (f"has {len(runs)} runs of edges along the road between its end caps, a lane outline has 2 "
+                "(a lane that bends away from the road, e.g. a ramp)")
+    return [ring[r] for r in runs]
+
+
+def polygons_to_markings(polygons: list[np.ndarray], points: int | None = None,
+                         notes: list[str] | None = None) -> pd.DataFrame:
+    """Marking lines (``lineId,x_ft,y_ft``) from lane outlines given in image feet.
+
+    Each outline's two long sides (end caps dropped: :func:`outline_sides`)
+    are candidate lines; sides of adjacent outlines that run within
+    :data:`MERGE_TOL_M` of each other (median distance on a common grid along
+    the road, where both exist) are one shared line. Outlines spanning less
+    than :data:`THROUGH_SHARE` of the road are partial lanes and left out
+    (listed in ``notes``). A line keeps the picked vertices of all its sides
+    (the hand-picked points of the paper), or, with ``points``, that many
+    points resampled evenly along it. Lines are numbered from 1 in order of
+    their lateral position (image top first for a roughly horizontal road).
+
+    Raises:
+        InputError: an outline has not two long sides (names it and why).
+    """
+    centre, axis, normal = _road_frame(polygons)
+    spans = [float(np.ptp((p - centre) @ axis)) for p in polygons]
+    longest = max(spans)
     sides = []
-    for poly in polygons:
-        for side in _sides(poly, axis):
+    for k, poly in enumerate(polygons):
+        if spans[k] < THROUGH_SHARE * longest:
+            if notes is not None:
+                notes.append(f"outline {k} spans {spans[k] / longest:.0%} of the road: a partial lane "
+                             "(ramp, taper or weaving piece), left out (the package handles a basic segment)")
+            continue
+        got = outline_sides(poly, axis)
+        if isinstance(got, str):
+            raise InputError(f"lane outline {k} {got}", column=f"outline {k}",
+                             hint="the package handles the through lanes of a basic segment; remove that "
+                             "outline from the file or fix its vertices")
+        for side in got:
             s = (side - centre) @ axis
             d = (side - centre) @ normal
-            order = np.argsort(s)
+            order = np.argsort(s, kind="stable")
             sides.append((s[order], d[order]))
     tol_ft = MERGE_TOL_M / config.FT_TO_M
-    sides.sort(key=lambda sd: float(np.mean(sd[1])))
+    sides.sort(key=lambda sd: float(np.median(sd[1])))
+
+    def distance(a, b) -> float | None:
+        lo, hi = max(a[0][0], b[0][0]), min(a[0][-1], b[0][-1])
+        if hi - lo < MERGE_OVERLAP * min(np.ptp(a[0]), np.ptp(b[0])):
+            return None
+        grid = np.linspace(lo, hi, 64)
+        return float(np.median(np.abs(np.interp(grid, *a) - np.interp(grid, *b))))
+
     groups: list[list] = []
-    for s, d in sides:
-        if groups and abs(np.mean(d) - np.mean(groups[-1][-1][1])) < tol_ft:
-            groups[-1].append((s, d))
+    for side in sides:
+        near = [distance(side, g) for g in groups[-1]] if groups else []
+        if near and all(d is not None and d < tol_ft for d in near):
+            groups[-1].append(side)
         else:
-            groups.append([(s, d)])
+            groups.append([side])
+    groups.sort(key=lambda g: float(np.median(np.concatenate([sd[1] for sd in g]))))
     rows = []
     for k, group in enumerate(groups, start=1):
-        lo = max(float(g[0][0]) for g in group)
-        hi = min(float(g[0][-1]) for g in group)
-        if hi <= lo:
+        if points:
             lo = min(float(g[0][0]) for g in group)
             hi = max(float(g[0][-1]) for g in group)
-        ss = np.linspace(lo, hi, points)
-        dd = np.mean([np.interp(ss, g[0], g[1]) for g in group], axis=0)
+            ss = np.linspace(lo, hi, points)
+            inside = np.array([(ss >= g[0][0] - 1e-9) & (ss <= g[0][-1] + 1e-9) for g in group])
+            vals = np.array([np.interp(ss, g[0], g[1]) for g in group])
+            dd = np.sum(vals * inside, axis=0) / np.maximum(inside.sum(axis=0), 1)   # sides overlap
+        else:
+            ss = np.concatenate([g[0] for g in group])
+            dd = np.concatenate([g[1] for g in group])
+            order = np.argsort(ss, kind="stable")
+            ss, dd = ss[order], dd[order]
         xy = centre + np.outer(ss, axis) + np.outer(dd, normal)
         rows += [(str(k), round(float(x), 3), round(float(y), 3)) for x, y in xy]
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
 def convert_lanes(src: str | Path, dst: str | Path, allow_pickle: bool = False, units: str = "px",
-                  px_per_ft: float | None = None, points: int = 10) -> pd.DataFrame:
-    """CitySim lane ``.npy`` -> ``lane_markings.csv`` (written atomically, then validated)."""
+                  px_per_ft: float | None = None, points: int | None = None,
+                  notes: list[str] | None = None) -> pd.DataFrame:
+    """CitySim lane ``.npy`` -> ``lane_markings.csv`` (written atomically, then validated).
+
+    Args:
+        points: resample every line to this many points (8..10); default: keep
+            the outlines' own vertices (the points picked on the image).
+        notes: collects one sentence per outline left out (a partial lane).
+    """
     src, dst = Path(src), Path(dst)
-    if not 8 <= points <= 10:
+    if points is not None and not 8 <= points <= 10:
         raise InputError(f"--points {points} is outside 8..10", column="--points",
-                         hint="the paper's markings have 8 to 10 points each")
+                         hint="the paper's markings have 8 to 10 points each; leave it out to keep the "
+                         "picked vertices")
     if units not in ("px", "ft"):
         raise InputError(f"--units {units!r} must be px or ft", column="--units")
     if units == "px" and not (px_per_ft and px_per_ft > 0):
@@ -329,7 +419,10 @@ def convert_lanes(src: str | Path, dst: str | Path, allow_pickle: bool = False, 
     polygons = _load_polygons(src, allow_pickle)
     if units == "px":
         polygons = [p / px_per_ft for p in polygons]
-    markings = polygons_to_markings(polygons, points=points)
+    try:
+        markings = polygons_to_markings(polygons, points=points, notes=notes)
+    except InputError as exc:
+        raise InputError(exc.message, path=src, column=exc.column, hint=exc.hint) from None
     if markings["lineId"].nunique() < MIN_LINES:
         raise InputError(f"gives {markings['lineId'].nunique()} marking line(s), at least {MIN_LINES} are "
                          "needed", path=src, hint="check that the file holds every lane of the site")
@@ -352,11 +445,16 @@ def configure_parser(parser) -> None:
     parser.add_argument("--units", choices=("px", "ft"), default="px", help="units of the polygons (default px)")
     parser.add_argument("--px-per-ft", type=float, default=None,
                         help="pixels per foot of the site, for --units px")
-    parser.add_argument("--points", type=int, default=10, help="points per marking line, 8..10 (default 10)")
+    parser.add_argument("--points", type=int, default=None,
+                        help="resample each line to this many points, 8..10 (default: the outlines' own "
+                        "vertices, i.e. the points picked on the image)")
 
 
 def command(args) -> int:
+    notes: list[str] = []
     markings = convert_lanes(args.src, args.dst, allow_pickle=args.allow_pickle, units=args.units,
-                             px_per_ft=args.px_per_ft, points=args.points)
+                             px_per_ft=args.px_per_ft, points=args.points, notes=notes)
+    for note in notes:
+        print(f"convert-lanes: {note}")
     print(f"convert-lanes: {markings['lineId'].nunique()} marking lines -> {args.dst}")
     return 0

@@ -20,15 +20,22 @@ Here, nothing is tied to one image:
 3. Each carriageway takes the direction of its lanes' traffic.
 4. Within a carriageway, line ``k`` (``k = 0`` the outermost line, i.e. the
    right edge in the driving direction, ``k`` = lane multiples to its left)
-   is projected onto line 0 by subtracting ``k * lane_width`` from its lateral
-   offset; the projected points, sorted along the road, are moving-averaged;
-   line ``k`` is the smoothed line 0 translated by ``k * lane_width``.
+   gets its lane multiple from the paper's nominal lane width (3.75 m: the
+   check that the number of lanes is right); the carriageway's lane spacing
+   ``w`` is then *measured*: the least-squares slope of the lines' lateral
+   offsets (averaged on a common grid along the road) against ``k``. Every
+   point of line ``k`` is projected onto line 0 by subtracting ``k * w``; the
+   projected points, sorted along the road, are moving-averaged; line ``k`` is
+   the smoothed line 0 translated by ``k * w``.
    The moving average is taken in its continuous form: a Gaussian-weighted
-   local-linear average of the projected points over a window of
-   :data:`SMOOTH_WINDOW_SHARE` of the carriageway length, evaluated every
-   :data:`GRID_STEP_M` metres. The reconstructed edge is therefore a smooth
-   curve (no kinks at the picked points, which would inject lateral velocity
-   at fixed places), exact for straight lines and following slow bends.
+   local-quadratic average of the projected points whose sd is the spacing of
+   the picked points along one line (the sparsest line of the carriageway:
+   every window holds about two picks of every line), evaluated every
+   :data:`GRID_STEP_M` metres and continued along its end tangents for
+   :data:`EXTEND_M`. The reconstructed edge is a smooth curve (no kinks at the
+   picked points, which would inject lateral velocity at fixed places), exact
+   for straight lines and parabolic arcs, and follows a real bend such as
+   Freeway B's (docs/deviations.md).
 
 Coordinates are image metres (x right, y down, as the reader gives them).
 In those axes the driver's left of a driving direction ``f = (fx, fy)`` is
@@ -46,8 +53,9 @@ from replication import config
 from replication.errors import InputError
 
 MULTIPLE_TOLERANCE = 0.35   # |gap / lane_width - k| above this is rejected
-SMOOTH_WINDOW_SHARE = 0.5   # Gaussian window (2 sd) as a share of the carriageway length
-MIN_WINDOW_POINTS = 6       # ... and at least this many projected points' spacing
+SMOOTH_DEGREE = 2           # local-quadratic: follows a bend without the lag of a local-linear window
+BANDWIDTH_PER_SPACING = 1.0  # Gaussian sd = this x the spacing of the picks along the sparsest line
+MIN_BANDWIDTH_M = 20.0       # ... and never below this (densely picked lines: noise is averaged over 40 m)
 GRID_STEP_M = 1.0           # the smoothed edge is tabulated every metre ...
 EXTEND_M = 50.0             # ... from this far before the first to this far beyond the last marking point
 
@@ -68,9 +76,10 @@ class Carriageway:
             points at both ends) of the smoothed outermost line, shape (K,).
         knots_edge: raw lateral offset of the smoothed outermost line on the grid, shape (K,).
         n_lanes: number of lanes.
-        lane_width: metres.
+        lane_width: the lane spacing measured from this carriageway's marking lines (m).
         line_ids: marking ids of this carriageway, from the right edge leftwards.
         line_k: lane multiple of each of ``line_ids`` (0 = the right edge).
+        bandwidth: Gaussian sd (m) of the moving average that rebuilt the edge.
     """
 
     name: str
@@ -85,6 +94,7 @@ class Carriageway:
     lane_width: float
     line_ids: tuple[str, ...]
     line_k: tuple[int, ...]
+    bandwidth: float = 0.0
 
     def longitudinal(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Position along the driving direction (m), 0 at the first marking point."""
@@ -136,25 +146,65 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     return (csum[hi] - csum[lo]) / (hi - lo)
 
 
-def smooth_line(s_pts: np.ndarray, r_pts: np.ndarray, grid: np.ndarray, bandwidth: float) -> np.ndarray:
-    """Gaussian-weighted local-linear moving average of points ``(s, r)`` evaluated at ``grid``.
+def smooth_line(s_pts: np.ndarray, r_pts: np.ndarray, grid: np.ndarray, bandwidth: float,
+                degree: int = 1) -> np.ndarray:
+    """Gaussian-weighted local-polynomial moving average of points ``(s, r)`` evaluated at ``grid``.
 
-    ``bandwidth`` is the Gaussian sd (m). A local-linear fit (instead of a
-    plain weighted mean) keeps straight lines exact up to the ends, where a
-    plain moving average is biased towards the interior.
+    ``bandwidth`` is the Gaussian sd (m), ``degree`` the local polynomial (1:
+    local-linear, 2: local-quadratic). A local fit (instead of a plain weighted
+    mean) keeps straight lines (and, for degree 2, parabolic arcs) exact up to
+    the ends, where a plain moving average is biased towards the interior and,
+    on a bend, towards the chord.
     """
     s_pts, r_pts, grid = (np.asarray(a, float) for a in (s_pts, r_pts, grid))
     if len(s_pts) < 2 or bandwidth <= 0:
         return np.full(len(grid), float(np.mean(r_pts)))
-    w = np.exp(-0.5 * ((grid[:, None] - s_pts[None, :]) / bandwidth) ** 2)
-    sw = w.sum(axis=1)
-    ms = (w * s_pts).sum(axis=1) / sw
-    mr = (w * r_pts).sum(axis=1) / sw
-    ds = s_pts[None, :] - ms[:, None]
-    var = (w * ds ** 2).sum(axis=1) / sw
-    cov = (w * ds * (r_pts[None, :] - mr[:, None])).sum(axis=1) / sw
-    slope = np.where(var > 1e-9, cov / np.maximum(var, 1e-9), 0.0)
-    return mr + slope * (grid - ms)
+    out = np.empty(len(grid))
+    for i, g in enumerate(grid):
+        w = np.exp(-0.5 * ((s_pts - g) / bandwidth) ** 2)
+        sw = np.sqrt(w)
+        x = (s_pts - g) / bandwidth
+        deg = degree
+        while True:
+            a = np.vander(x, deg + 1) * sw[:, None]
+            coef, _, rank, _ = np.linalg.lstsq(a, r_pts * sw, rcond=None)
+            if rank == deg + 1 or deg == 0:
+                break
+            deg -= 1                              # too few distinct points in the window: lower the degree
+        out[i] = coef[-1]
+    return out
+
+
+def line_residuals(road: "Road", markings: pd.DataFrame) -> list[dict]:
+    """Distances (m) of every marking point to its reconstructed line, per line: n, max, RMS."""
+    ids = markings["line_id"].astype(str).to_numpy()
+    out = []
+    for name in road.names:
+        c = road.carriageways[name]
+        for line, k in zip(c.line_ids, c.line_k):
+            m = ids == line
+            x, y = markings["x"].to_numpy(float)[m], markings["y"].to_numpy(float)[m]
+            d = c.lateral_from_edge(x, y) - k * c.lane_width
+            out.append({"carriageway": name, "line": line, "k": int(k), "n": int(m.sum()),
+                        "max_m": float(np.max(np.abs(d))), "rms_m": float(np.sqrt(np.mean(d ** 2)))})
+    return out
+
+
+def _common_offsets(s_all: np.ndarray, r_all: np.ndarray, ids: np.ndarray, lines: list[str],
+                    fallback: np.ndarray) -> np.ndarray:
+    """Mean lateral offset of each line on the stretch all of them cover (a bend does not bias it)."""
+    lo = max(float(s_all[ids == i].min()) for i in lines)
+    hi = min(float(s_all[ids == i].max()) for i in lines)
+    span = max(float(s_all[ids == i].max() - s_all[ids == i].min()) for i in lines)
+    if hi - lo < 0.5 * span:
+        return fallback
+    grid = np.linspace(lo, hi, 101)
+    out = []
+    for i in lines:
+        m = ids == i
+        order = np.argsort(s_all[m], kind="stable")
+        out.append(float(np.mean(np.interp(grid, s_all[m][order], r_all[m][order]))))
+    return np.array(out)
 
 
 def _road_axis(points: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -226,18 +276,19 @@ def _split_carriageways(offsets: np.ndarray, car_r: np.ndarray, car_dir: np.ndar
 
 def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
                       lane_width: float = config.LANE_WIDTH_M,
-                      window: int | None = None, source: str = "lane_markings.csv") -> Road:
+                      bandwidth: float | None = None, source: str = "lane_markings.csv") -> Road:
     """Infer carriageways and rebuild their lane lines (paper Fig. 6).
 
     Args:
         markings: ``line_id`` (str), ``x``, ``y`` (m), as ``read_lane_markings`` returns.
         tracks: the reader's trajectories (``car_id``, ``x``, ``y``, ``head_x``,
             ``head_y``, ``tail_x``, ``tail_y``); only used for driving directions.
-        lane_width: metres (paper: 3.75 m).
-        window: least number of projected points (at their mean spacing) the
-            moving-average window spans; default twice the carriageway's number
-            of lines. The window is at least :data:`SMOOTH_WINDOW_SHARE` of the
-            carriageway length.
+        lane_width: the nominal lane width (m; paper: 3.75 m) that decides how
+            many lanes lie between two lines. The spacing used for the
+            translation is measured per carriageway (``Carriageway.lane_width``).
+        bandwidth: Gaussian sd (m) of the moving average; default
+            :data:`BANDWIDTH_PER_SPACING` times the spacing of the picks along
+            the carriageway's sparsest line, at least :data:`MIN_BANDWIDTH_M`.
         source: file name quoted in error messages.
 
     Returns:
@@ -259,6 +310,7 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
     s_all, r_all = rel @ u, rel @ normal
     line_ids = list(dict.fromkeys(ids))
     offsets = np.array([r_all[ids == i].mean() for i in line_ids])
+    offsets = _common_offsets(s_all, r_all, ids, line_ids, offsets)
     order = np.argsort(offsets)
     sorted_ids = [line_ids[i] for i in order]
     sorted_off = offsets[order]
@@ -276,8 +328,8 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
     carriageways: dict[str, Carriageway] = {}
     for group in groups:
         g_ids = [sorted_ids[j] for j in group]
-        g_off = sorted_off[group]
-        inside = (car_r >= g_off[0] - 0.5 * lane_width) & (car_r <= g_off[-1] + 0.5 * lane_width)
+        g_off = _common_offsets(s_all, r_all, ids, g_ids, sorted_off[group])
+        inside = (car_r >= g_off.min() - 0.5 * lane_width) & (car_r <= g_off.max() + 0.5 * lane_width)
         if not inside.any():
             continue  # no traffic on this carriageway: nothing to process
         sign = 1.0 if np.sum(car_dir[inside]) >= 0 else -1.0
@@ -299,22 +351,41 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
             raise InputError(f"two markings of carriageway {_axis_name(forward)} fall on the same lane line "
                              f"({', '.join(g_ids)})", path=source, column="lineId",
                              hint="give each lane line one lineId")
+        # the lane spacing of this carriageway, measured: offsets against lane multiples
+        if k.max() >= 1 and len(k) >= 2:
+            width = float(np.polyfit(k, g_left, 1)[0])
+        else:
+            width = float(lane_width)
+        misfit = g_left - g_left[edge_pos] - k * width
+        fit_edge = float(np.mean(misfit))
+        bad = np.abs(misfit - fit_edge) > MULTIPLE_TOLERANCE * width
+        if bad.any():
+            j = int(np.argmax(np.abs(misfit - fit_edge)))
+            raise InputError(f"marking '{g_ids[j]}' lies {abs(misfit[j] - fit_edge):.2f} m off the lane "
+                             f"spacing {width:.2f} m measured on carriageway {_axis_name(forward)}",
+                             path=source, column="lineId", hint="check the points of that line")
         # projection onto the outermost line, moving average, translation (Fig. 6b-c)
-        s_pts, r_pts = [], []
+        s_pts, r_pts, spacing = [], [], []
         for line, kk in zip(g_ids, k):
             m = ids == line
             s_pts.append(sign * s_all[m])
-            r_pts.append(sign * r_all[m] - kk * lane_width)
+            r_pts.append(sign * r_all[m] - kk * width)
+            spacing.append(float(np.ptp(s_all[m])) / max(int(m.sum()) - 1, 1))
         s_pts, r_pts = np.concatenate(s_pts), np.concatenate(r_pts)
         ordering = np.argsort(s_pts, kind="stable")
         s_sorted, r_sorted = s_pts[ordering], r_pts[ordering]
         lo, hi = float(s_sorted[0]), float(s_sorted[-1])
-        spacing = (hi - lo) / max(len(s_sorted) - 1, 1)
-        points = window or max(MIN_WINDOW_POINTS, 2 * len(group))
-        bandwidth = max(0.5 * SMOOTH_WINDOW_SHARE * (hi - lo), 0.5 * points * spacing)
-        n_grid = max(2, int(np.ceil((hi - lo + 2 * EXTEND_M) / GRID_STEP_M)) + 1)
-        s_knots = np.linspace(lo - EXTEND_M, hi + EXTEND_M, n_grid)   # the local-linear fit extrapolates
-        r_knots = smooth_line(s_sorted, r_sorted, s_knots, bandwidth)
+        sd = bandwidth or max(MIN_BANDWIDTH_M, BANDWIDTH_PER_SPACING * max(spacing))
+        n_in = max(2, int(np.ceil((hi - lo) / GRID_STEP_M)) + 1)
+        step = max((hi - lo) / (n_in - 1), 1e-9)
+        s_in = lo + step * np.arange(n_in)
+        r_in = smooth_line(s_sorted, r_sorted, s_in, sd, degree=SMOOTH_DEGREE)
+        # beyond the picked points: along the end tangents for EXTEND_M (then flat, see edge_offset)
+        n_out = int(np.ceil(EXTEND_M / step))
+        out = step * np.arange(1, n_out + 1)
+        slope0, slope1 = (r_in[1] - r_in[0]) / step, (r_in[-1] - r_in[-2]) / step
+        s_knots = np.r_[lo - out[::-1], s_in, hi + out]
+        r_knots = np.r_[r_in[0] - slope0 * out[::-1], r_in, r_in[-1] + slope1 * out]
         by_k = np.argsort(k)
         if _axis_name(forward) in carriageways:
             raise InputError(f"two separate carriageways both drive {_axis_name(forward)}",
@@ -323,8 +394,9 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
         carriageways[_axis_name(forward)] = Carriageway(
             name=_axis_name(forward), forward=forward, left=left, origin=origin,
             s_start=lo, length=hi - lo,
-            knots_s=s_knots, knots_edge=r_knots, n_lanes=int(k.max()), lane_width=float(lane_width),
-            line_ids=tuple(g_ids[i] for i in by_k), line_k=tuple(int(k[i]) for i in by_k))
+            knots_s=s_knots, knots_edge=r_knots, n_lanes=int(k.max()), lane_width=width,
+            line_ids=tuple(g_ids[i] for i in by_k), line_k=tuple(int(k[i]) for i in by_k),
+            bandwidth=float(sd))
     if not carriageways:
         raise InputError("no vehicle drives between the lane markings", path=source,
                          hint="lane_markings.csv and the trajectory files must describe the same site")
