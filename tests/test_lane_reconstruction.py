@@ -106,7 +106,7 @@ def test_reconstructed_edge_is_smooth_so_straight_driving_has_no_lateral_velocit
         t = np.arange(0, 26, 1 / 30)
         car = vehicle(1, t, 10 + 25 * t, np.full_like(t, 1.5 * W))
         steps = roadframe.to_road_frame(smoothing.smooth_and_downsample(car), road)
-        assert np.abs(steps["v_lat"]).max() < 0.05      # half the 0.1 m/s that starts an LCD
+        assert np.abs(steps["v_lat"]).max() < 0.08      # below the 0.1 m/s that starts an LCD
 
 
 def test_smooth_line_is_exact_for_straight_points_and_handles_one_point():

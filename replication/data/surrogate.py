@@ -7,8 +7,11 @@ at 30 Hz. CitySim is distributed on request only, so ``tmmoe simulate``
 produces a stand-in that the rest of the package reads through the very same
 code path as the real files:
 
-1. **Road.** Two one-way carriageways of 3 x 3.75 m lanes, separated by an
-   8 m median. Each is five SUMO edges: an upstream approach (vehicles enter
+1. **Road.** The real Freeway B road (:mod:`replication.data.freeway_b`,
+   from CitySim's own lane outlines): two one-way carriageways of three
+   lanes at the lane spacing measured between the real lines (about 3.49 m
+   westbound, 3.59 m eastbound), separated by the measured 3 m median. Each
+   is five SUMO edges: an upstream approach (vehicles enter
    it at their desired speed and sort themselves into lanes before the
    camera sees them), the 680 m observed segment, a short edge, a 90 m
    bottleneck edge (a variable speed sign) and an exit.
@@ -29,10 +32,13 @@ code path as the real files:
 4. **Sampling.** SUMO counts time in integer milliseconds, so its step is
    33 ms; the floating-car output is interpolated per vehicle onto the exact
    CitySim clock ``frameNum / 30``.
-5. **Camera.** The segment is laid slightly tilted in the image (the lane
-   lines drift ``config.PAPER_NUMBERS["lane_line_drift_m"]`` = 8 m laterally across
-   it, paper Fig. 6c); image coordinates have the origin top left and y down;
-   pixels are a fixed ``PX_PER_FT`` times feet; latitude and longitude come
+5. **Camera.** The real camera: SUMO's straight road frame (``s`` along
+   the median centre line, ``y`` across it) is bent onto the real Freeway B
+   centre line in the image (:func:`freeway_b.road_to_image`: the bend the
+   outlines show, about 7 m of lateral drift across the image, the paper's
+   Fig. 6c "approximate lateral deviation of 8m"); image coordinates have the
+   origin top left and y down; pixels are ``PX_PER_FT`` times feet, the scale
+   that makes the real centre line 680 m; latitude and longitude come
    from a local equirectangular projection around ``REFERENCE_LATLON``.
 6. **Tracking noise.** White Gaussian noise on the centre position and the
    heading of every frame (the drone tracker's error), so that the paper's
@@ -43,8 +49,8 @@ code path as the real files:
 
 Outputs in ``--out DIR`` (the source layout of docs/design.md):
 ``freewayb_surrogate.csv`` (CitySim columns, :data:`CITYSIM_COLUMNS` order),
-``lane_markings.csv`` (``lineId,x_ft,y_ft``, 8 to 10 hand-picked-like points
-per marking, with picking error) and ``simulation.json`` (every setting).
+``lane_markings.csv`` (``lineId,x_ft,y_ft``: the points picked by hand on
+the real Freeway B image, ``tmmoe convert-lanes`` of CitySim's lane file) and ``simulation.json`` (every setting).
 Same seed, same bytes.
 """
 
@@ -68,6 +74,7 @@ import numpy as np
 import pandas as pd
 
 from replication import config
+from replication.data import freeway_b
 from replication.errors import InputError
 from replication.io import (atomic_path, check_output_dir, check_output_files, fs_error, json_text,
                             remove_created_dirs)
@@ -88,7 +95,7 @@ LANE_FILE = "lane_markings.csv"
 SETTINGS_FILE = "simulation.json"
 
 # --- camera ----------------------------------------------------------------
-PX_PER_FT = 2.25                 # 5120 px across ~694 m: a 320 m-high drone pair
+PX_PER_FT = freeway_b.px_per_ft()   # ~2.17: the real outlines' centre line is the paper's 680 m
 IMAGE_PX = (5120, 2880)          # CitySim FreewayB resolution (width, height)
 REFERENCE_LATLON = (28.4419, -81.4431)   # image centre: I-4 near Orlando, Florida
 EARTH_RADIUS_M = 6_371_008.8
@@ -96,8 +103,8 @@ EARTH_RADIUS_M = 6_371_008.8
 # --- road --------------------------------------------------------------------
 SEGMENT_M = config.PAPER_NUMBERS["segment_length_m"]   # 680 m observed
 LANES = config.PAPER_NUMBERS["lanes_per_direction"]    # 3
-LANE_W = config.LANE_WIDTH_M                   # 3.75 m
-MEDIAN_M = 8.0                   # between the two inner edge lines
+LANE_W = dict(freeway_b.geometry().lane_width_m)   # measured on the real lines: {"eb": ~3.59, "wb": ~3.49}
+MEDIAN_M = freeway_b.geometry().median_m           # measured between the two median edge lines: ~3.05 m
 UPSTREAM_M = 650.0               # approach outside the image
 DOWNSTREAM_M = 150.0             # exit outside the image
 OBS_MARGIN_M = 10.0              # the observed SUMO edge overhangs the image by this at both ends
@@ -158,8 +165,6 @@ ABORT_AMPLITUDE_M = (0.9, 1.3)   # how far an aborted attempt goes towards the l
 # --- measurement error -----------------------------------------------------
 POSITION_NOISE_M = 0.03          # tracker error per frame and axis (~0.2 px)
 HEADING_NOISE_DEG = 0.3
-MARKING_POINTS = (8, 10)         # points per marking line (inclusive range)
-MARKING_NOISE_M = 0.15           # hand picking error (~1 px)
 
 
 def sumo_binary(name: str) -> str:
@@ -189,34 +194,14 @@ def _sumo_env() -> dict:
 
 
 # --- geometry ----------------------------------------------------------------
-def tilt_rad() -> float:
-    """Road axis angle in the image: the lines drift 8 m across the 680 m.
-
-    Negative: the road descends to the right of the image (Y grows with X),
-    so that a lane keeper of *either* direction drifts towards its own right
-    in image y at about 8 m / 26 s = 0.3 m/s, the situation behind the paper's
-    "v_y exceeding 0.3m/s, which indicates the LCD to the right".
-    """
-    return -math.asin(config.PAPER_NUMBERS["lane_line_drift_m"] / SEGMENT_M)
-
-
 def image_size_m() -> tuple[float, float]:
     return (IMAGE_PX[0] / PX_PER_FT * config.FT_TO_M, IMAGE_PX[1] / PX_PER_FT * config.FT_TO_M)
 
 
 def road_to_image(s: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Road frame (s along +x from the start of the image segment, y up, metres)
-    to image metres (X right, Y down), tilted by :func:`tilt_rad`.
-
-    The segment is centred in the image: ``s = SEGMENT_M / 2, y = 0`` (the
-    median centre line at mid-segment) is the image centre.
-    """
-    th = tilt_rad()
-    wx, wy = image_size_m()
-    ds = np.asarray(s) - SEGMENT_M / 2
-    u = ds * math.cos(th) - np.asarray(y) * math.sin(th)
-    v = ds * math.sin(th) + np.asarray(y) * math.cos(th)
-    return wx / 2 + u, wy / 2 - v
+    """Road frame (``s`` m along the real median centre line from the first picked point, ``y`` m up
+    the image) to image metres (X right, Y down): :func:`freeway_b.road_to_image`."""
+    return freeway_b.road_to_image(s, y)
 
 
 def image_to_latlon(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -231,13 +216,15 @@ def image_to_latlon(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def line_offsets() -> dict[str, float]:
-    """Lateral position (road frame, m, y up) of the 8 marking lines, top of the image first.
+    """Lateral position (road frame, m, y up) of the surrogate's 8 lane lines, top of the image first.
 
     Westbound (driving -s) lies at y > 0, eastbound (driving +s) at y < 0;
-    each carriageway has its outer edge, two dividers and its median edge.
+    each carriageway has its outer edge, two dividers and its median edge,
+    spaced by its measured lane width.
     """
     half = MEDIAN_M / 2
-    ys = [half + k * LANE_W for k in range(LANES, -1, -1)] + [-(half + k * LANE_W) for k in range(LANES + 1)]
+    ys = [half + k * LANE_W["wb"] for k in range(LANES, -1, -1)] + \
+         [-(half + k * LANE_W["eb"]) for k in range(LANES + 1)]
     return {str(i + 1): y for i, y in enumerate(ys)}
 
 
@@ -275,7 +262,7 @@ def _write_scenario(work: Path, minutes: float, seed: int) -> dict:
     (work / "road.edg.xml").write_text(
         "<edges>\n" + "".join(
             f'  <edge id="{e}" from="{f}" to="{t}" numLanes="{LANES}" speed="{SPEED_LIMIT_MS:.4f}" '
-            f'width="{LANE_W}" priority="1"/>\n' for e, f, t in edges) + "</edges>\n")
+            f'width="{LANE_W[e[:2]]:.4f}" priority="1"/>\n' for e, f, t in edges) + "</edges>\n")
     end = WARMUP_S + 60.0 * minutes
     gen = config.rng("surrogate", "drivers", base=seed)
     drivers = driver_classes(gen)
@@ -659,9 +646,10 @@ def fcd_to_frames(fcd_csv: Path, minutes: float, seed: int = config.SEED) -> pd.
     dims = {v["id"]: v for v in VEHICLE_TYPES}
     vtype = raw["type"].to_numpy()[v_start]
     width = np.array([dims[k]["width"] for k in vtype])
-    scale = np.minimum(1.0, (LANE_W - width) / (LANE_W - dims["car"]["width"]))
+    lane_w = np.where(raw["dir"].to_numpy()[v_start] == 1, LANE_W["eb"], LANE_W["wb"])
+    scale = np.minimum(1.0, (lane_w - width) / (lane_w - dims["car"]["width"]))
     y = y + lateral_wander(v_end - v_start, STEP_S, scale, gen)
-    duration0 = np.array([LANE_W / dims[k]["maxSpeedLat"] for k in vtype])
+    duration0 = np.array([w / dims[k]["maxSpeedLat"] for w, k in zip(lane_w, vtype)])
     changers = {m["vid"] for m in manoeuvres}
     moved = np.flatnonzero(np.r_[False, (vid[1:] == vid[:-1]) & (np.abs(np.diff(raw["y"].to_numpy())) > 1e-6)])
     changers |= set(vid[moved].tolist())
@@ -744,9 +732,9 @@ def frames_to_citysim(frames: pd.DataFrame, rng: np.random.Generator) -> dict[st
     X, Y = road_to_image(frames["s"].to_numpy(), frames["y"].to_numpy())
     X = X + rng.normal(0.0, POSITION_NOISE_M, n)
     Y = Y + rng.normal(0.0, POSITION_NOISE_M, n)
-    th = math.degrees(tilt_rad())
+    road = freeway_b.course_deg(frames["s"].to_numpy())     # the real road's own direction at s
     # SUMO angle: clockwise from road +y; course: from image +x towards image +y (down).
-    course = (frames["angle"].to_numpy() - 90.0 - th + rng.normal(0.0, HEADING_NOISE_DEG, n)) % 360.0
+    course = (frames["angle"].to_numpy() - 90.0 + road + rng.normal(0.0, HEADING_NOISE_DEG, n)) % 360.0
     heading = (course + 90.0) % 360.0          # image north is up
     c = np.radians(course)
     fx, fy = np.cos(c), np.sin(c)              # forward, image axes
@@ -776,20 +764,9 @@ def frames_to_citysim(frames: pd.DataFrame, rng: np.random.Generator) -> dict[st
     return {k: cols[k] for k in CITYSIM_COLUMNS}
 
 
-def lane_markings(rng: np.random.Generator) -> pd.DataFrame:
-    """8 to 10 hand-picked points per marking line, with picking error, image feet."""
-    rows = []
-    lo, hi = MARKING_POINTS
-    for line_id, y in line_offsets().items():
-        n = int(rng.integers(lo, hi + 1))
-        s = np.linspace(0.0, SEGMENT_M, n) + rng.uniform(-0.3, 0.3, n) * (SEGMENT_M / (n - 1))
-        s = np.clip(s, 0.0, SEGMENT_M)
-        X, Y = road_to_image(s, np.full(n, y))
-        X = X + rng.normal(0.0, MARKING_NOISE_M, n)
-        Y = Y + rng.normal(0.0, MARKING_NOISE_M, n)
-        for xi, yi in zip(X, Y):
-            rows.append((line_id, round(xi / config.FT_TO_M, 3), round(yi / config.FT_TO_M, 3)))
-    return pd.DataFrame(rows, columns=["lineId", "x_ft", "y_ft"])
+def lane_markings() -> pd.DataFrame:
+    """The points picked by hand on the real Freeway B image (image feet at :data:`PX_PER_FT`)."""
+    return freeway_b.markings()
 
 
 # --- a fast, exact, deterministic CSV writer ---------------------------------
@@ -901,11 +878,11 @@ def settings(minutes: float, seed: int, sumo_seed: int) -> dict:
         "demand_block_s": DEMAND_BLOCK_S, "demand_block_cv": DEMAND_BLOCK_CV,
         "lanechange_params": LANECHANGE_PARAMS,
         "vehicle_types": list(VEHICLE_TYPES),
-        "tilt_deg": math.degrees(tilt_rad()), "lane_line_drift_m": config.PAPER_NUMBERS["lane_line_drift_m"],
+        "road": freeway_b.summary(),
         "px_per_ft": PX_PER_FT, "image_px": list(IMAGE_PX), "reference_latlon": list(REFERENCE_LATLON),
         "projection": "local equirectangular around reference_latlon at the image centre, north up",
         "position_noise_m": POSITION_NOISE_M, "heading_noise_deg": HEADING_NOISE_DEG,
-        "marking_points": list(MARKING_POINTS), "marking_noise_m": MARKING_NOISE_M,
+        "lane_markings": "the real Freeway B picks: tmmoe convert-lanes of citysim_lanes/FreewayBLanes.npy",
         "lane_id": "1..6 from the top of the image: 1-3 westbound (outer to median), 4-6 eastbound (median to outer)",
         "line_id": "1..8 from the top of the image: 1-4 westbound (outer edge to median edge), 5-8 eastbound",
         "files": {"trajectories": TRAJECTORY_FILE, "lane_markings": LANE_FILE},
@@ -963,7 +940,7 @@ def _simulate(out: Path, outputs: list[Path], minutes: float, seed: int, sumo_se
                          column="--minutes", hint="simulate at least 1 minute")
     noise = config.rng("surrogate", "noise", base=seed)
     cols = frames_to_citysim(frames, noise)
-    markings = lane_markings(config.rng("surrogate", "markings", base=seed))
+    markings = lane_markings()
     meta = settings(minutes, seed, sumo_seed)
     meta["driver_classes"] = [{k: v[k] for k in ("id", "probability", "tau", "sigma", "accel")} for v in scen["drivers"]]
     meta["bottleneck_events"] = {d: [[round(a, 2), round(b, 2), round(v, 3)] for a, b, v in ev]
