@@ -24,15 +24,15 @@ def grid(n_lines=4, n_points=8):
 
 def test_read_surrogate_markings(tmp_path):
     path = tmp_path / "lane_markings.csv"
-    surrogate.lane_markings(config.rng("test", "markings")).to_csv(path, index=False)
+    surrogate.lane_markings().to_csv(path, index=False)
     df = read_lane_markings(path)
     assert list(df.columns) == ["line_id", "x", "y"]
     counts = df.groupby("line_id").size()
-    assert len(counts) == 8 and counts.between(8, 10).all()
-    # lines of one carriageway are one lane width apart (to the picking error)
+    assert len(counts) == 8 and (counts >= 6).all()
+    # lines of one carriageway are about one lane apart; the real median is narrower than a lane
     mid = df.groupby("line_id")["y"].mean().sort_values().to_numpy()
-    np.testing.assert_allclose(np.diff(mid[:4]), config.LANE_WIDTH_M, atol=0.3)
-    assert np.diff(mid)[3] > 1.5 * config.LANE_WIDTH_M      # the median
+    np.testing.assert_allclose(np.diff(mid[:4]), 3.5, atol=0.45)
+    assert 2.5 < np.diff(mid)[3] < 3.8          # (line means: the bend adds ~0.5 m to the 3.05 m)
 
 
 def test_units_are_metres(tmp_path):

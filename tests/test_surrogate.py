@@ -42,39 +42,50 @@ def test_fixed_point_writer_matches_rounding(tmp_path):
     assert all(len(line.split(",")) == 3 for line in text)
 
 
-def test_tilt_gives_the_paper_drift():
-    s = np.array([0.0, surrogate.SEGMENT_M])
-    _, Y = surrogate.road_to_image(s, np.zeros(2))
-    assert abs(abs(Y[1] - Y[0]) - config.PAPER_NUMBERS["lane_line_drift_m"]) < 0.01
+def test_camera_lays_the_road_on_the_real_freeway_b_lines():
+    from replication.data import freeway_b
+    geo = freeway_b.summary()
+    assert geo["centre_line_m"] == pytest.approx(surrogate.SEGMENT_M, abs=0.01)   # the scale's definition
+    # the measured road: lanes narrower than the nominal 3.75 m, a median narrower than a lane
+    assert 3.3 < surrogate.LANE_W["wb"] < 3.7 and 3.3 < surrogate.LANE_W["eb"] < 3.7
+    assert 2.5 < surrogate.MEDIAN_M < min(surrogate.LANE_W.values())
+    # the bend of the real outlines: the centre falls ~31 px over the first 1500 px, ~19 px after
+    assert 25 < geo["centre_rise_px"]["first_1500_px"] < 40 and 12 < geo["centre_rise_px"]["remaining"] < 26
+    # the paper (Fig. 6c): "the lane line exhibits an approximate lateral deviation of 8m"
+    _, Y = surrogate.road_to_image(np.array([0.0, surrogate.SEGMENT_M]), np.zeros(2))
+    assert 5.0 < Y[1] - Y[0] < 10.0
+    # the real picks lie on the surrogate's lines up to the hand-picking error
+    m = surrogate.lane_markings()
+    for line_id, y in surrogate.line_offsets().items():
+        p = m[m["lineId"] == line_id]
+        _, lat = freeway_b.image_to_road(p["x_ft"].to_numpy() * config.FT_TO_M, p["y_ft"].to_numpy() * config.FT_TO_M)
+        # (hand-drawn: one eastbound lane is drawn 3.9 m wide, its neighbours 3.45 m)
+        assert np.sqrt(np.mean((lat - y) ** 2)) < 0.45 and np.abs(lat - y).max() < 0.8, line_id
+    # round trip of the camera
+    s = np.linspace(-20, 700, 37)
+    X, Y = surrogate.road_to_image(s, np.full(37, 4.2))
+    s2, y2 = freeway_b.image_to_road(X, Y)
+    np.testing.assert_allclose(s2, s, atol=1e-3)
+    np.testing.assert_allclose(y2, 4.2, atol=1e-3)
     X, Y = surrogate.road_to_image(np.array([surrogate.SEGMENT_M / 2]), np.array([0.0]))
-    wx, wy = surrogate.image_size_m()
-    assert X[0] == pytest.approx(wx / 2) and Y[0] == pytest.approx(wy / 2)
-    lat, lon = surrogate.image_to_latlon(X, Y)
+    lat, lon = surrogate.image_to_latlon(np.array([surrogate.image_size_m()[0] / 2]),
+                                         np.array([surrogate.image_size_m()[1] / 2]))
     assert (lat[0], lon[0]) == pytest.approx(surrogate.REFERENCE_LATLON)
     # 1 km east is ~0.0102 deg of longitude at 28.4 N
-    _, lon2 = surrogate.image_to_latlon(X + 1000.0, Y)
+    _, lon2 = surrogate.image_to_latlon(np.array([surrogate.image_size_m()[0] / 2 + 1000.0]),
+                                        np.array([surrogate.image_size_m()[1] / 2]))
     assert lon2[0] - lon[0] == pytest.approx(1000 / (6371008.8 * math.cos(math.radians(28.4419))) * 180 / math.pi)
 
 
-def test_lane_markings_points_and_noise():
-    a = surrogate.lane_markings(config.rng("t", 1))
-    b = surrogate.lane_markings(config.rng("t", 1))
-    pd.testing.assert_frame_equal(a, b)
-    counts = a.groupby("lineId").size()
-    assert len(counts) == 8 and counts.between(*surrogate.MARKING_POINTS).all()
-    # picking error: points scatter around the true line by ~MARKING_NOISE_M
-    th = surrogate.tilt_rad()
-    wx, wy = surrogate.image_size_m()
-    resid = []
-    for line_id, y in surrogate.line_offsets().items():
-        p = a[a["lineId"] == line_id]
-        X, Y = p["x_ft"].to_numpy() * config.FT_TO_M, p["y_ft"].to_numpy() * config.FT_TO_M
-        # distance from the true (tilted) line through road_to_image(s, y)
-        X0, Y0 = surrogate.road_to_image(np.array([0.0]), np.array([y]))
-        nx, ny = math.sin(th), math.cos(th)
-        resid.append((X - X0) * nx + (Y - Y0) * ny)
-    resid = np.concatenate(resid)
-    assert 0.05 < resid.std() < 0.3
+def test_lane_markings_are_the_real_freeway_b_picks(tmp_path):
+    from replication.data.freeway_b import LANE_FILE
+    from replication.data.lane_markings import convert_lanes
+    a = surrogate.lane_markings()
+    pd.testing.assert_frame_equal(a, surrogate.lane_markings())
+    assert a["lineId"].nunique() == 8
+    out = convert_lanes(LANE_FILE, tmp_path / "m.csv", allow_pickle=True, px_per_ft=surrogate.PX_PER_FT)
+    np.testing.assert_allclose(a[["x_ft", "y_ft"]].to_numpy(), out[["x_ft", "y_ft"]].to_numpy(), atol=2e-3)
+    assert (a["lineId"].to_numpy() == out["lineId"].to_numpy()).all()
 
 
 def test_lateral_profile_has_gradual_onset_and_steady_crossing():
@@ -132,7 +143,7 @@ def test_wander_matches_its_target_statistics():
     assert np.median(within) == pytest.approx(surrogate.WANDER_SD_M, rel=0.25)
     assert bias.std() == pytest.approx(np.hypot(surrogate.LATERAL_BIAS_SD_M, 0.07), rel=0.35)
     assert v.std() == pytest.approx(surrogate.WANDER_VEL_SD, rel=0.2)
-    assert np.percentile(np.abs(x), 99.9) < surrogate.LANE_W / 2 - 0.9     # a car's centre stays far inside
+    assert np.percentile(np.abs(x), 99.9) < min(surrogate.LANE_W.values()) / 2 - 0.8     # a car's centre stays far inside
 
 
 def test_aborted_attempts_go_towards_a_lane_line_and_back():
@@ -229,11 +240,11 @@ def test_small_run_schema_and_realism(sim2):
     assert stats["one_lane_change"] > 0
     # lane changes are continuous: no frame moves a vehicle sideways by more than noise + 0.1 m
     changers = tracks.groupby("car_id")["lane_id"].nunique()
-    th = surrogate.tilt_rad()
+    from replication.data.freeway_b import image_to_road
     steps, spans = [], []
     for car in changers[changers > 1].index:
         g = tracks[tracks["car_id"] == car]
-        lateral = g["x"].to_numpy() * math.sin(th) + g["y"].to_numpy() * math.cos(th)
+        lateral = image_to_road(g["x"].to_numpy(), g["y"].to_numpy())[1]
         steps.append(np.abs(np.diff(lateral)).max())
         spans.append(np.ptp(lateral))
     assert max(steps) < 0.3

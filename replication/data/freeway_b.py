@@ -161,6 +161,20 @@ def road_to_image(s: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return cx + y * nx, cy + y * ny
 
 
+def image_to_road(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`road_to_image` (image metres to ``s, y``), by projection onto the centre line."""
+    g = geometry()
+    m_per_px = config.FT_TO_M / g.px_per_ft
+    X, Y = np.asarray(X, float), np.asarray(Y, float)
+    s = np.interp(X, g.x_px * m_per_px, g.s_px * m_per_px, left=np.nan, right=np.nan)
+    s = np.where(np.isnan(s), X - g.x_px[0] * m_per_px, s)          # beyond the ends: refined below
+    for _ in range(3):
+        cx, cy, tx, ty = _centre(s)
+        s = s + (X - cx) * tx + (Y - cy) * ty
+    cx, cy, tx, ty = _centre(s)
+    return s, (X - cx) * ty - (Y - cy) * tx
+
+
 def course_deg(s: np.ndarray) -> np.ndarray:
     """Image course (degrees from image +x towards image +y, i.e. clockwise on screen) of the road's
     eastbound direction at ``s``."""
