@@ -49,7 +49,9 @@ def processing_stats(candidates: pd.DataFrame, events: pd.DataFrame,
     lc = events[events["intention"] != "LK"]
     return {
         "settings": settings,
-        "carriageways": {name: {"lanes": c.n_lanes, "lines": list(c.line_ids), "length_m": round(c.length, 1)}
+        "carriageways": {name: {"lanes": c.n_lanes, "lines": list(c.line_ids), "length_m": round(c.length, 1),
+                                "lane_spacing_m": round(c.lane_width, 3), "bandwidth_m": round(c.bandwidth, 1),
+                                "residuals": [dict(r) for r in c.residuals]}
                          for name, c in road.carriageways.items()},
         "vehicles": {
             "in_files": int(n_raw_vehicles),
@@ -84,6 +86,21 @@ def _fmt(x, digits=2) -> str:
     return str(x)
 
 
+def _lane_lines(carriageways: dict) -> list[str]:
+    """The rebuilt lane lines: measured lane spacing, the moving average's sd, and the residuals of the
+    marking points against the rebuilt lines (per line, max and RMS)."""
+    rows = ["Lane lines rebuilt from the marking points (paper Fig. 6): the lane spacing measured per "
+            "carriageway (paper: 3.75 m, the check of the lane count), the moving average's Gaussian sd, and "
+            "the distance of each line's marking points to its rebuilt line:", "",
+            "| carriageway | lane spacing (m) | sd (m) | line | k | points | max (m) | RMS (m) |",
+            "|---|---|---|---|---|---|---|---|"]
+    for name, c in carriageways.items():
+        for i, r in enumerate(c.get("residuals", [])):
+            head = (f"{name} | {c['lane_spacing_m']:.3f} | {c['bandwidth_m']:.0f}" if i == 0 else " | | ")
+            rows.append(f"| {head} | {r['line']} | {r['k']} | {r['n']} | {r['max_m']:.3f} | {r['rms_m']:.3f} |")
+    return rows + [""]
+
+
 def _skipped_rows(skipped: dict) -> list[str]:
     """Report rows of the valid but unusable vehicles (skipped, not fatal)."""
     labels = {"too_short_to_smooth": "skipped: shorter than the 15-frame smoothing window",
@@ -107,6 +124,7 @@ def format_report(stats: dict, raw_text: str | None = None) -> str:
               "Settings: " + ", ".join(f"{k}={_fmt(val)}" for k, val in sorted(stats["settings"].items())), "",
               "Carriageways: " + "; ".join(f"{n} ({c['lanes']} lanes, lines {', '.join(c['lines'])}, "
                                            f"{c['length_m']} m)" for n, c in stats["carriageways"].items()), "",
+              ] + _lane_lines(stats["carriageways"]) + [
               "| quantity | this data | paper |", "|---|---|---|",
               f"| vehicles in the trajectory files | {v['in_files']} | {p['vehicles_60min']} (60 min) |",
               f"| vehicles on a carriageway | {v['on_carriageways']} | |",

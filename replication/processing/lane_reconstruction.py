@@ -29,8 +29,8 @@ Here, nothing is tied to one image:
    the smoothed line 0 translated by ``k * w``.
    The moving average is taken in its continuous form: a Gaussian-weighted
    local-quadratic average of the projected points whose sd is the spacing of
-   the picked points along one line (the sparsest line of the carriageway:
-   every window holds about two picks of every line), evaluated every
+   the picked points along one line (the median over the carriageway's lines:
+   a window of +-1 sd holds about two picks of a typical line), evaluated every
    :data:`GRID_STEP_M` metres and continued along its end tangents for
    :data:`EXTEND_M`. The reconstructed edge is a smooth curve (no kinks at the
    picked points, which would inject lateral velocity at fixed places), exact
@@ -44,6 +44,7 @@ In those axes the driver's left of a driving direction ``f = (fx, fy)`` is
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,7 +55,7 @@ from replication.errors import InputError
 
 MULTIPLE_TOLERANCE = 0.35   # |gap / lane_width - k| above this is rejected
 SMOOTH_DEGREE = 2           # local-quadratic: follows a bend without the lag of a local-linear window
-BANDWIDTH_PER_SPACING = 1.0  # Gaussian sd = this x the spacing of the picks along the sparsest line
+BANDWIDTH_PER_SPACING = 1.0  # Gaussian sd = this x the spacing of the picks along a line (median of the lines)
 MIN_BANDWIDTH_M = 20.0       # ... and never below this (densely picked lines: noise is averaged over 40 m)
 GRID_STEP_M = 1.0           # the smoothed edge is tabulated every metre ...
 EXTEND_M = 50.0             # ... from this far before the first to this far beyond the last marking point
@@ -80,6 +81,8 @@ class Carriageway:
         line_ids: marking ids of this carriageway, from the right edge leftwards.
         line_k: lane multiple of each of ``line_ids`` (0 = the right edge).
         bandwidth: Gaussian sd (m) of the moving average that rebuilt the edge.
+        residuals: per line (``line_ids`` order), the distances of its marking points to
+            the rebuilt line: ``{"line", "k", "n", "max_m", "rms_m"}``.
     """
 
     name: str
@@ -95,6 +98,7 @@ class Carriageway:
     line_ids: tuple[str, ...]
     line_k: tuple[int, ...]
     bandwidth: float = 0.0
+    residuals: tuple = ()
 
     def longitudinal(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Position along the driving direction (m), 0 at the first marking point."""
@@ -175,19 +179,17 @@ def smooth_line(s_pts: np.ndarray, r_pts: np.ndarray, grid: np.ndarray, bandwidt
     return out
 
 
-def line_residuals(road: "Road", markings: pd.DataFrame) -> list[dict]:
-    """Distances (m) of every marking point to its reconstructed line, per line: n, max, RMS."""
+def line_residuals(c: "Carriageway", markings: pd.DataFrame) -> tuple[dict, ...]:
+    """Distances (m) of every marking point of ``c``'s lines to its rebuilt line: n, max, RMS per line."""
     ids = markings["line_id"].astype(str).to_numpy()
     out = []
-    for name in road.names:
-        c = road.carriageways[name]
-        for line, k in zip(c.line_ids, c.line_k):
-            m = ids == line
-            x, y = markings["x"].to_numpy(float)[m], markings["y"].to_numpy(float)[m]
-            d = c.lateral_from_edge(x, y) - k * c.lane_width
-            out.append({"carriageway": name, "line": line, "k": int(k), "n": int(m.sum()),
-                        "max_m": float(np.max(np.abs(d))), "rms_m": float(np.sqrt(np.mean(d ** 2)))})
-    return out
+    for line, k in zip(c.line_ids, c.line_k):
+        m = ids == line
+        x, y = markings["x"].to_numpy(float)[m], markings["y"].to_numpy(float)[m]
+        d = c.lateral_from_edge(x, y) - k * c.lane_width
+        out.append({"line": line, "k": int(k), "n": int(m.sum()),
+                    "max_m": round(float(np.max(np.abs(d))), 3), "rms_m": round(float(np.sqrt(np.mean(d ** 2))), 3)})
+    return tuple(out)
 
 
 def _common_offsets(s_all: np.ndarray, r_all: np.ndarray, ids: np.ndarray, lines: list[str],
@@ -288,7 +290,7 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
             translation is measured per carriageway (``Carriageway.lane_width``).
         bandwidth: Gaussian sd (m) of the moving average; default
             :data:`BANDWIDTH_PER_SPACING` times the spacing of the picks along
-            the carriageway's sparsest line, at least :data:`MIN_BANDWIDTH_M`.
+            a line (the median over the carriageway's lines), at least :data:`MIN_BANDWIDTH_M`.
         source: file name quoted in error messages.
 
     Returns:
@@ -375,7 +377,7 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
         ordering = np.argsort(s_pts, kind="stable")
         s_sorted, r_sorted = s_pts[ordering], r_pts[ordering]
         lo, hi = float(s_sorted[0]), float(s_sorted[-1])
-        sd = bandwidth or max(MIN_BANDWIDTH_M, BANDWIDTH_PER_SPACING * max(spacing))
+        sd = bandwidth or max(MIN_BANDWIDTH_M, BANDWIDTH_PER_SPACING * float(np.median(spacing)))
         n_in = max(2, int(np.ceil((hi - lo) / GRID_STEP_M)) + 1)
         step = max((hi - lo) / (n_in - 1), 1e-9)
         s_in = lo + step * np.arange(n_in)
@@ -391,12 +393,13 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
             raise InputError(f"two separate carriageways both drive {_axis_name(forward)}",
                              path=source, column="lineId",
                              hint="only one carriageway per direction is supported")
-        carriageways[_axis_name(forward)] = Carriageway(
+        cw = Carriageway(
             name=_axis_name(forward), forward=forward, left=left, origin=origin,
             s_start=lo, length=hi - lo,
             knots_s=s_knots, knots_edge=r_knots, n_lanes=int(k.max()), lane_width=width,
             line_ids=tuple(g_ids[i] for i in by_k), line_k=tuple(int(k[i]) for i in by_k),
             bandwidth=float(sd))
+        carriageways[cw.name] = dataclasses.replace(cw, residuals=line_residuals(cw, markings))
     if not carriageways:
         raise InputError("no vehicle drives between the lane markings", path=source,
                          hint="lane_markings.csv and the trajectory files must describe the same site")
