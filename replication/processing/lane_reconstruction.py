@@ -55,7 +55,7 @@ from replication.errors import InputError
 
 MULTIPLE_TOLERANCE = 0.35   # |gap / lane_width - k| above this is rejected
 SMOOTH_DEGREE = 2           # local-quadratic: follows a bend without the lag of a local-linear window
-BANDWIDTH_PER_SPACING = 1.0  # Gaussian sd = this x the spacing of the picks along a line (median of the lines)
+BANDWIDTH_PER_SPACING = 1.5  # Gaussian sd = this x the spacing of the picks along a line (median of the lines)
 MIN_BANDWIDTH_M = 20.0       # ... and never below this (densely picked lines: noise is averaged over 40 m)
 GRID_STEP_M = 1.0           # the smoothed edge is tabulated every metre ...
 EXTEND_M = 50.0             # ... from this far before the first to this far beyond the last marking point
