@@ -146,18 +146,27 @@ $(RESULTS_DIR)/table2.csv $(RESULTS_DIR)/table2.md &: $(RUNS_TABLE2) $(TABLE_DEP
 runs: $(RUNS_TABLE1) $(RUNS_TABLE2) ## train and evaluate every model run of the profile (RESULTS_DIR/runs/)
 baselines: $(RUNS_BASELINES) ## constant velocity/acceleration, ridge, majority class, logistic regression
 
+# Before a table is collected, every finished run's files are checked against the digests its
+# result file records (make tracks only the result files): a damaged file stops the target with
+# its name and the command that rebuilds the run (replication/experiments/verify.py).
+VERIFY_RUNS   = $(MAKE) --no-print-directory $(STAMP) && \
+                $(TMMOE) verify-runs --profile $(PROFILE) --results-dir $(RESULTS_DIR) $(1)
+
 table1: ## Table 1 (TMMOE, LSTM, baselines; random and vehicle split) -> RESULTS_DIR/table1.{csv,md}, printed
 	@$(call ENGINE_RUNS,--table table1)
+	@$(call VERIFY_RUNS,--table table1)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
 	@cat $(RESULTS_DIR)/table1.md
 
 table2: ## Table 2 (TMMOE at 6 s without coupling degree / conflict indicators) -> RESULTS_DIR/table2.{csv,md}
 	@$(call ENGINE_RUNS,--table table2)
+	@$(call VERIFY_RUNS,--table table2)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table2.md
 	@cat $(RESULTS_DIR)/table2.md
 
 tables: ## Table 1 and Table 2 (one parallel make)
 	@$(call ENGINE_RUNS,)
+	@$(call VERIFY_RUNS,)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
 

@@ -28,7 +28,7 @@ from typing import Callable, NamedTuple
 from replication import bench, fresh_clone, predict, readme
 from replication.data import lane_markings, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, control, engine, run, status, tables
+from replication.experiments import baselines, control, engine, run, status, tables, verify
 from replication.plots import make_figures
 from replication.processing import pipeline
 
@@ -69,9 +69,15 @@ COMMANDS: dict[str, Command] = {
                     "run every missing run of a profile (local processes or a Ray cluster)"),
     "fresh-clone": Command(fresh_clone.configure_parser, fresh_clone.command,
                            "time a make target (default table1) from a fresh clone -> results/fresh_clone_TARGET.md"),
+    "verify-runs": Command(verify.configure_parser, verify.command,
+                           "check every finished run's files against the digests its result file records"),
     "status": Command(status.configure_parser, status.command,
                       "runs done / running / missing of a profile, with an ETA"),
 }
+
+
+USES_TENSORFLOW = frozenset({"run", "predict", "bench", "control", "runs"})
+"""Commands that load a model: TensorFlow is imported first, without its start-up lines on stderr."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,6 +90,55 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.configure(p)
         p.set_defaults(_run=cmd.run)
     return parser
+
+
+INTERRUPT_EXIT = {"SIGINT": 130, "SIGTERM": 143}
+"""Exit codes of an interrupted command: 128 + the signal number, as a shell reports them."""
+
+
+class _Signals:
+    """SIGINT and SIGTERM, recorded and turned into ``KeyboardInterrupt``.
+
+    A library may catch the ``KeyboardInterrupt`` raised inside it and report
+    something else (pandas' C parser turns it into "Calling read(nbytes) on
+    source failed", an OSError) or nothing at all. The record survives that:
+    a command that saw a signal ends as interrupted, whatever its code returned.
+    """
+
+    def __init__(self):
+        self.received: list[str] = []
+        self._saved = {}
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for name in INTERRUPT_EXIT:
+                sig = getattr(signal, name)
+                self._saved[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        import signal
+
+        self.received.append(signal.Signals(signum).name)
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler)
+        return False
+
+    def exit_code(self) -> int:
+        return INTERRUPT_EXIT.get(self.received[0] if self.received else "SIGINT", 130)
+
+
+def _interrupted(signals: _Signals) -> int:
+    print("interrupted; finished outputs are kept, rerun to resume", file=sys.stderr)
+    return signals.exit_code()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,11 +154,30 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_INPUT_ERROR
+    with _Signals() as signals:
+        try:
+            rc, message = _dispatch(args)
+        except KeyboardInterrupt:
+            return _interrupted(signals)
+        if signals.received:
+            # the interrupt was caught inside a library and came back as an error (or as nothing):
+            # it is still an interrupt, never blamed on the data, never a success
+            return _interrupted(signals)
+    if message:
+        print(message, file=sys.stderr)
+    return rc
+
+
+def _dispatch(args) -> tuple[int, str | None]:
+    """Run the command: its exit code, and for bad input or a file-system failure exit code 2 and
+    the one line to print."""
     try:
-        return int(args._run(args) or 0)
+        if args.command in USES_TENSORFLOW:
+            from replication.registration import import_tensorflow_quietly
+            import_tensorflow_quietly()
+        return int(args._run(args) or 0), None
     except InputError as exc:
-        print(f"error: {exc.format()}", file=sys.stderr)
-        return EXIT_INPUT_ERROR
+        return EXIT_INPUT_ERROR, f"error: {exc.format()}"
     except OSError as exc:
         # a file-system failure outside the atomic writers (replication/io.py):
         # the same one line, naming the path, what failed and what to do
@@ -115,11 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         path = exc.filename if exc.filename is not None else "(unknown path)"
         doing = "write there" if exc.errno in (errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.EFBIG,
                                               errno.EACCES) else "access the path"
-        print(f"error: {fs_error(exc, path, doing).format()}", file=sys.stderr)
-        return EXIT_INPUT_ERROR
-    except KeyboardInterrupt:
-        print("interrupted; finished outputs are kept, rerun to resume", file=sys.stderr)
-        return 130
+        return EXIT_INPUT_ERROR, f"error: {fs_error(exc, path, doing).format()}"
 
 
 if __name__ == "__main__":  # pragma: no cover

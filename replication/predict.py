@@ -175,11 +175,9 @@ def _model_path(path: Path) -> tuple[Path, dict | None]:
     if kind != "model":
         raise InputError(f"not the result of a model run (kind {kind!r}); baselines save no model", path=path,
                          column="run.kind", hint="pass a tmmoe_* or lstm_* run")
-    model = path.with_suffix(".keras")
-    if not model.is_file():
-        raise InputError("the run's model file is missing", path=model,
-                         hint="rerun the run (`make table1`, same PROFILE)")
-    return model, result
+    from replication.experiments import verify
+    verify.verify_run(path, result)          # the model archive and the companions as the run wrote them
+    return path.with_suffix(".keras"), result
 
 
 def load_run(path: str | Path) -> Run:
@@ -189,18 +187,12 @@ def load_run(path: str | Path) -> Run:
         InputError: the file is missing, not a model run, or a model saved
             without its scaling (written before the models carried it).
     """
-    import keras
-
-    import replication.models  # noqa: F401  (registers the custom layers)
+    model_path, result = _model_path(Path(path))
     from replication.models.scaling import ScaledPredictor
 
-    model_path, result = _model_path(Path(path))
-    try:
-        model = keras.saving.load_model(model_path)
-    except Exception as exc:  # a zip, JSON or HDF5 error from deep inside Keras
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"not a loadable Keras model ({first})", path=model_path,
-                         hint="pass a model saved by `tmmoe run`") from None
+    # one loader for every saved model: a damaged or truncated archive is named as such
+    model = io.load_keras(model_path, rebuild="the run again (`make table1`, same PROFILE, after deleting "
+                          "the run's files)")
     if not isinstance(model, ScaledPredictor) or model.feature_names is None:
         raise InputError(f"the model ({type(model).__name__}) takes standardised windows: it was saved "
                          "before the models carried their scaling", path=model_path, column="model",

@@ -94,3 +94,33 @@ def install() -> None:
         register_now()
     elif _FINDER not in sys.meta_path:
         sys.meta_path.insert(0, _FINDER)
+
+
+def import_tensorflow_quietly() -> None:
+    """Import TensorFlow and Keras with the C++ start-up lines kept off stderr.
+
+    Loading TensorFlow's shared libraries prints a few lines (CUDA probing,
+    absl's pre-initialisation warning) straight to file descriptor 2, before
+    ``TF_CPP_MIN_LOG_LEVEL`` can take effect; a command's one-line error
+    would follow them. The ``tmmoe`` commands that use a model import
+    TensorFlow through this function; ``TF_CPP_MIN_LOG_LEVEL=0`` (or 1)
+    shows the lines again. A failing import still raises its Python error.
+    """
+    import os
+    import sys
+
+    if "tensorflow" in sys.modules or os.environ.get("TF_CPP_MIN_LOG_LEVEL", "2") in ("0", "1"):
+        import keras  # noqa: F401
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        import tensorflow  # noqa: F401
+        import keras  # noqa: F401,F811
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)

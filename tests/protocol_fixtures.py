@@ -123,7 +123,7 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
         model_value: ``f(spec) -> (acc, lon_rmse, lat_rmse)`` for model runs.
         baseline_value: ``f(name, spec) -> number`` for each baseline (lat: a tenth of it).
     """
-    from replication.experiments import metrics, plan
+    from replication.experiments import metrics, plan, verify
 
     truth = _fake_test_set()
     timing = (truth["lc_class"], truth["time_to_lce"])
@@ -137,7 +137,7 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
         io.write_npz(spec.files(results_dir).predictions, **truth, **pred)
         io.write_json(spec.path(results_dir), {"run": {"kind": "model", "profile": profile.name},
                                                "training": {"stopped": "plateau", "epochs_run": 5, "updates": 50},
-                                               "test": test})
+                                               "test": test, "files": verify.digests(spec.path(results_dir))})
     for spec in plan.baseline_runs(profile):
         pred = {}
         for name in ("constant_velocity", "constant_acceleration", "ridge"):
@@ -154,4 +154,5 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
             b[name]["intent"]["lead_time"] = metrics.lead_time_metrics(truth["intent_true"], pred[f"{name}_prob"],
                                                                        *timing)
         io.write_npz(spec.files(results_dir).predictions, **truth, **pred)
-        io.write_json(spec.path(results_dir), {"run": {"kind": "baselines", "profile": profile.name}, "baselines": b})
+        io.write_json(spec.path(results_dir), {"run": {"kind": "baselines", "profile": profile.name}, "baselines": b,
+                                               "files": verify.digests(spec.path(results_dir))})

@@ -206,6 +206,29 @@ def test_bom_and_crlf_are_accepted(toy):
     pd.testing.assert_frame_equal(read_trajectories(toy), before)
 
 
+def test_blank_lines_are_skipped_and_rows_keep_their_file_line_numbers(toy):
+    before = read_trajectories(toy)
+    text = lines(toy)
+    toy.write_text("".join(text[:6]) + "\n" + "".join(text[6:]) + "\n\n")   # one inside, two at the end
+    after = read_trajectories(toy)
+    pd.testing.assert_frame_equal(after, before)
+    # errors after a skipped line name the line of the file, not of the data
+    _set_value(toy, 9, "speed", "fast")                     # file line 9 = data line 8 of the original
+    expect_error(toy, row=9, column="speed", text="'fast' is not a number")
+    _set_value(toy, 9, "speed", "-3")
+    expect_error(toy, row=9, column="speed", text="negative")
+    # CRLF exports with a trailing empty line too
+    toy.write_bytes(("".join(text) + "\n").replace("\n", "\r\n").encode())
+    pd.testing.assert_frame_equal(read_trajectories(toy), before)
+
+
+def test_a_line_of_spaces_is_named(toy):
+    text = lines(toy)
+    text.insert(3, "   \n")
+    toy.write_text("".join(text))
+    expect_error(toy, row=4, text="holds only spaces")
+
+
 def test_missing_file(tmp_path):
     expect_error(tmp_path / "nope.csv", text="does not exist")
 

@@ -25,10 +25,12 @@ def _write_run(results_dir: Path, profile: profiles.Profile, val: dict, test: di
     result = {"run": {"profile": profile.name, "name": spec.name},
               "training": {"epochs_run": n, "updates": 10 * n, "stopped": stopped},
               "test": {"intent": {"acc": 0.97}, "lon": {"rmse": 1.5}, "lat": {"rmse": 0.2}}}
-    files.result.write_text(json.dumps(result))
     zeros, std = np.zeros((4, 30), np.float32), np.full(30, 2.0, np.float32)
     np.savez(files.predictions, lon_true=zeros, lon_pred=zeros + lon_error, lat_true=zeros, lat_pred=zeros,
              norm_lon_std=std, norm_lat_std=std)
+    from replication.experiments import verify
+    result["files"] = verify.digests(files.result)
+    files.result.write_text(json.dumps(result))
 
 
 def test_control_report_names_the_best_epoch_and_per_task_losses(tmp_path):

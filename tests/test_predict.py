@@ -232,8 +232,26 @@ def test_predict_errors_name_the_file_and_field(trained, tmp_path, capsys):
     broken = tmp_path / "broken.keras"
     broken.write_bytes(b"not a zip")
     msg = _error(capsys, ["predict", "--run", str(broken), "--samples", samples, "--out", out])
-    assert "broken.keras" in msg and "not a loadable Keras model" in msg
+    assert "broken.keras" in msg and "not a readable Keras model archive" in msg
     assert not (tmp_path / "p.csv").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.e2e
+def test_a_truncated_model_is_named_damaged_in_one_line_without_tensorflow_chatter(trained, tmp_path):
+    import os
+
+    data = Path(trained["model"]).read_bytes()
+    cut = tmp_path / "cut.keras"
+    cut.write_bytes(data[: len(data) // 2])
+    env = {k: v for k, v in os.environ.items() if k != "TF_CPP_MIN_LOG_LEVEL"}
+    r = subprocess.run([str(ROOT / ".venv" / "bin" / "tmmoe"), "predict", "--run", str(cut), "--samples",
+                        str(trained["samples"]), "--out", str(tmp_path / "p.csv")],
+                       capture_output=True, text=True, env=env, timeout=300)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "cut.keras" in lines[0] and "Keras model archive" in lines[0] and "File not found" not in lines[0]
+    assert "rebuild" in lines[0] and not (tmp_path / "p.csv").exists()
 
 
 @pytest.mark.slow

@@ -80,3 +80,38 @@ def test_two_clean_make_table1_smoke_runs_are_byte_identical(tmp_path_factory):
     assert sum(f.name.endswith(".predictions.npz") and f.name.startswith("baselines_") for f in files) == 4
     # nothing half-written is left behind (atomic writes, finished runs clean their state)
     assert not [p for p in a.rglob("*") if ".tmp" in p.name or p.name.endswith(".partial")]
+
+
+def test_damaged_run_files_stop_make_table1_naming_the_file_and_the_rebuild(tmp_path_factory, tmp_path):
+    import shutil
+
+    runs = smoke_table1(tmp_path_factory)
+    copy = tmp_path / "results"
+    shutil.copytree(runs["a"], copy)                 # mtimes kept: make sees every run as done
+    run_dir = copy / "runs"
+    model = sorted(run_dir.glob("tmmoe_*.keras"))[0]
+    model.write_bytes(model.read_bytes()[: model.stat().st_size // 2])
+    table_before = (copy / "table1.md").read_bytes()
+    cmd = ["make", "--no-print-directory", "table1", "PROFILE=smoke", "JOBS=1", f"DATA_DIR={runs['data']}",
+           f"RESULTS_DIR={copy}", f"CITYSIM_DIR={runs['data'].parent / 'no-csv'}"]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    assert r.returncode != 0, r.stdout[-2000:]
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
+    assert len(errors) == 1 and model.name in errors[0] and "Keras model archive" in errors[0], r.stderr
+    assert "rerun `make table1`" in errors[0] and "Table 1" not in r.stdout
+    # the same for a damaged predictions file (the model restored), and nothing is collected from it
+    shutil.copy2(runs["a"] / "runs" / model.name, model)
+    pred = sorted(run_dir.glob("lstm_*.predictions.npz"))[0]
+    pred.write_bytes(pred.read_bytes()[:-100])
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
+    assert r.returncode != 0 and len(errors) == 1 and pred.name in errors[0] and "damaged" in errors[0], r.stderr
+    assert (copy / "table1.md").read_bytes() == table_before
+    # the table command itself refuses it too (not only make's check)
+    t = subprocess.run([str(ROOT / ".venv" / "bin" / "tmmoe"), "table1", "--profile", "smoke", "--results-dir",
+                        str(copy), "--quiet"], cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    assert t.returncode == 2 and pred.name in t.stderr and "Traceback" not in t.stderr
+    # restored: make table1 goes through again without retraining
+    shutil.copy2(runs["a"] / "runs" / pred.name, pred)
+    ok = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    assert ok.returncode == 0 and "verify-runs:" in ok.stdout and "Table 1" in ok.stdout, ok.stderr[-2000:]

@@ -131,7 +131,7 @@ def test_missing_or_foreign_runs_are_input_errors(results):
         tables.read_runs(plan.table2_runs(P)[:1], results, profiles.FAST)
     other = plan.table1_runs(P)[4]
     other.files(results).predictions.write_bytes(b"PK\x03\x04 truncated")
-    with pytest.raises(InputError, match=r"predictions.npz.*does not load.*make table1"):
+    with pytest.raises(InputError, match=r"predictions.npz.*damaged.*make table1"):
         tables.RunPredictions(results).task(other, "lon")
 
 

@@ -108,9 +108,13 @@ def _read_line(path: Path, line: int) -> bytes:
     return b""
 
 
-def _check_bytes(path: Path, n_fields: int) -> None:
+def _check_bytes(path: Path, n_fields: int) -> np.ndarray:
     """One pass over the bytes: non-ASCII bytes (a numeric CSV has none; invalid
-    UTF-8 is reported as such) and the number of fields of every line."""
+    UTF-8 is reported as such) and the number of fields of every line.
+
+    Returns the 1-based numbers of the empty lines (an editor's or an export's
+    trailing blank line): they carry no data and are skipped.
+    """
     commas = newlines = 0
     last = b"\n"
     with open(path, "rb") as fh:
@@ -136,21 +140,36 @@ def _check_bytes(path: Path, n_fields: int) -> None:
             pos += len(block)
     lines = newlines + (last != b"\n")
     if commas != (n_fields - 1) * lines:
-        _find_bad_field_count(path, n_fields)
+        return _find_bad_field_count(path, n_fields)
+    return np.zeros(0, dtype=np.int64)
 
 
-def _find_bad_field_count(path: Path, n_fields: int) -> None:
-    """The error path of :func:`_check_bytes`: the first line whose field count is wrong."""
+def _find_bad_field_count(path: Path, n_fields: int) -> np.ndarray:
+    """The slow path of :func:`_check_bytes`: the first line whose field count is wrong, else the empty lines."""
+    blank = []
     with open(path, "rb") as fh:
         for i, raw in enumerate(fh, start=1):
+            if i > 1 and not raw.rstrip(b"\r\n"):
+                blank.append(i)                   # no data: skipped
+                continue
             fields = raw.count(b",") + 1
             if fields != n_fields:
                 if not raw.endswith(b"\n"):
                     raise InputError(f"the last line is truncated ({fields} of {n_fields} fields, no line end)",
                                      path=path, row=i, hint="the file was cut short (interrupted copy or "
                                      "download); copy it again, or delete the incomplete last line")
-                what = "is blank" if not raw.strip() else f"has {fields} fields, the header has {n_fields}"
+                what = "holds only spaces" if not raw.strip() else f"has {fields} fields, the header has {n_fields}"
                 raise InputError(f"the line {what}", path=path, row=i, hint="fix or delete that line")
+    return np.asarray(blank, dtype=np.int64)
+
+
+def _file_lines(n: int, blank: np.ndarray) -> np.ndarray:
+    """File line number (1-based, the header is line 1) of each of ``n`` data rows, around the skipped
+    empty lines ``blank``."""
+    lines = np.arange(2, n + 2, dtype=np.int64)
+    for b in np.sort(blank):
+        lines[lines >= b] += 1
+    return lines
 
 
 def _read_header(path: Path) -> tuple[list[str], bytes]:
@@ -166,12 +185,13 @@ def _read_header(path: Path) -> tuple[list[str], bytes]:
 
 
 # --- parsing and validation ---------------------------------------------------
-def _parse(path: Path, names: list[str]) -> pd.DataFrame:
+def _parse(path: Path, names: list[str], blank: np.ndarray) -> pd.DataFrame:
     wanted = list(REQUIRED_COLUMNS) + [c for c in PIXEL_COLUMNS if c in names]
     dtypes = {c: np.float64 for c in wanted}
+    skip = bool(len(blank))                     # only empty lines are skipped (_check_bytes found them)
     try:
         return pd.read_csv(path, usecols=wanted, dtype=dtypes, engine="c",
-                           skip_blank_lines=False, encoding="utf-8-sig", low_memory=False)
+                           skip_blank_lines=skip, encoding="utf-8-sig", low_memory=False)
     except (ValueError, pd.errors.ParserError) as exc:
         msg = str(exc)
     # Locate the offending value: re-read as text (the error path only).
@@ -182,15 +202,16 @@ def _parse(path: Path, names: list[str]) -> pd.DataFrame:
             raise InputError(f"has {m.group(3)} fields, the header has {m.group(1)}", path=path,
                              row=int(m.group(2)), hint="fix or delete that line")
     text = pd.read_csv(path, usecols=wanted, dtype=str, engine="c",
-                       skip_blank_lines=False, keep_default_na=False, encoding="utf-8-sig",
+                       skip_blank_lines=skip, keep_default_na=False, encoding="utf-8-sig",
                        encoding_errors="replace")
+    lines = _file_lines(len(text), blank)
     for col in wanted:
         values = text[col]
         num = pd.to_numeric(values, errors="coerce")
         bad = np.flatnonzero(num.isna().to_numpy() & (values.str.strip() != "").to_numpy())
         if bad.size:
             i = int(bad[0])
-            raise InputError(f"value {values.iloc[i]!r} is not a number", path=path, row=i + 2, column=col,
+            raise InputError(f"value {values.iloc[i]!r} is not a number", path=path, row=int(lines[i]), column=col,
                              hint="every CitySim column is numeric; fix or delete that line")
     raise InputError(f"could not be parsed as CSV ({msg})", path=path, hint="check that it is a CitySim CSV")
 
@@ -200,9 +221,10 @@ def _first(mask: np.ndarray) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
-def _validate(path: Path, df: pd.DataFrame) -> dict[str, np.ndarray]:
-    """Vectorised checks; returns the converted columns (file order)."""
+def _validate(path: Path, df: pd.DataFrame, blank: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Vectorised checks; returns the converted columns (file order). ``blank``: the skipped empty lines."""
     n = len(df)
+    line = _file_lines(n, np.zeros(0, np.int64) if blank is None else blank)
     if n == 0:
         raise InputError("has a header but no data rows", path=path, row=2,
                          hint="a trajectory file needs at least one vehicle with two frames")
@@ -212,28 +234,28 @@ def _validate(path: Path, df: pd.DataFrame) -> dict[str, np.ndarray]:
         i = _first(~np.isfinite(cols[c]))
         if i is not None:
             what = "is missing (empty or NaN)" if np.isnan(cols[c][i]) else f"is not finite ({cols[c][i]})"
-            raise InputError(f"the value {what}", path=path, row=i + 2, column=c,
+            raise InputError(f"the value {what}", path=path, row=int(line[i]), column=c,
                              hint="every CitySim value must be a finite number; fix or delete that line")
     ints = {}
     for c in INT_COLUMNS:
         v = cols[c]
         i = _first((v != np.rint(v)) | (np.abs(v) > 2**53))
         if i is not None:
-            raise InputError(f"value {v[i]} is not an integer", path=path, row=i + 2, column=c,
+            raise InputError(f"value {v[i]} is not an integer", path=path, row=int(line[i]), column=c,
                              hint=f"{c} counts frames/vehicles/lanes; fix that line")
         ints[c] = v.astype(np.int64)
     i = _first(ints["frameNum"] < 0)
     if i is not None:
-        raise InputError(f"frame number {ints['frameNum'][i]} is negative", path=path, row=i + 2,
+        raise InputError(f"frame number {ints['frameNum'][i]} is negative", path=path, row=int(line[i]),
                          column="frameNum", hint="frames count from 0 at 30 per second")
     i = _first(cols["speed"] < 0)
     if i is not None:
-        raise InputError(f"speed {cols['speed'][i]} mph is negative", path=path, row=i + 2, column="speed",
+        raise InputError(f"speed {cols['speed'][i]} mph is negative", path=path, row=int(line[i]), column="speed",
                          hint="speed is the magnitude in mph; fix that line")
     for c, lim in (("carCenterLat", 90.0), ("carCenterLon", 180.0)):
         i = _first(np.abs(cols[c]) > lim)
         if i is not None:
-            raise InputError(f"value {cols[c][i]} is outside +-{lim:g} degrees", path=path, row=i + 2, column=c,
+            raise InputError(f"value {cols[c][i]} is outside +-{lim:g} degrees", path=path, row=int(line[i]), column=c,
                              hint="latitude/longitude must be in degrees")
 
     car, frame = ints["carId"], ints["frameNum"]
@@ -244,14 +266,14 @@ def _validate(path: Path, df: pd.DataFrame) -> dict[str, np.ndarray]:
     i = _first(same & (step == 0))
     if i is not None:
         r0, r1 = sorted((int(order[i]), int(order[i + 1])))
-        raise InputError(f"car {c_s[i]} has frame {f_s[i]} twice (also on line {r0 + 2})", path=path,
-                         row=r1 + 2, column="frameNum", hint="each (carId, frameNum) must appear once; "
+        raise InputError(f"car {c_s[i]} has frame {f_s[i]} twice (also on line {line[r0]})", path=path,
+                         row=int(line[r1]), column="frameNum", hint="each (carId, frameNum) must appear once; "
                          "delete the duplicated line")
     i = _first(same & (step < 0))
     if i is not None:
         row = int(order[i + 1])
         raise InputError(f"car {c_s[i]}: frame {f_s[i + 1]} comes after frame {f_s[i]} (frames of a car "
-                         f"must increase down the file)", path=path, row=row + 2, column="frameNum",
+                         f"must increase down the file)", path=path, row=int(line[row]), column="frameNum",
                          hint="sort the file by frameNum (CitySim files are in frame order)")
     # A vehicle seen in a single frame is valid input; like any track shorter
     # than the smoothing window it is skipped and counted by `tmmoe data`.
@@ -261,7 +283,7 @@ def _validate(path: Path, df: pd.DataFrame) -> dict[str, np.ndarray]:
         "speed": cols["speed"] * config.MPH_TO_MS,
         "heading": cols["heading"], "course": cols["course"],
         "lane_id": ints["laneId"], "lat": cols["carCenterLat"], "lon": cols["carCenterLon"],
-        "row": np.arange(2, n + 2, dtype=np.int64),
+        "row": line,
         **{f"px_{src}": cols[src] for src in PIXEL_COLUMNS if src in cols},
     }
     return out
@@ -284,8 +306,8 @@ def _read_one(path: Path) -> dict[str, np.ndarray]:
     if dup:
         raise InputError(f"column {dup[0]} appears twice in the header", path=path, row=1, column=dup[0],
                          hint="remove the duplicated column")
-    _check_bytes(path, len(names))
-    return _validate(path, _parse(path, names))
+    blank = _check_bytes(path, len(names))
+    return _validate(path, _parse(path, names, blank), blank)
 
 
 # --- cache -------------------------------------------------------------------

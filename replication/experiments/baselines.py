@@ -37,7 +37,7 @@ import numpy as np
 
 from replication import config, datafiles, io, versions
 from replication.errors import InputError
-from replication.experiments import dataset, lock, metrics, profiles, status
+from replication.experiments import dataset, lock, metrics, profiles, status, verify
 from replication.experiments.normalise import Standardiser
 from replication.experiments.plan import RunFiles
 
@@ -179,6 +179,7 @@ def _evaluate_and_write(args: argparse.Namespace) -> None:
         "environment": versions.environment(),
     }
     io.write_json(RunFiles.of(out).timing, {"wall_s": round(time.perf_counter() - start, 2)})
+    result["files"] = verify.digests(out)       # checked by every reader (experiments/verify.py)
     io.write_json(out, result)
     b = result["baselines"]
     print(f"baselines {out.stem}: test acc majority {b['majority']['intent']['acc']:.4f} "

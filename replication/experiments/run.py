@@ -42,7 +42,7 @@ import numpy as np
 
 from replication import config, datafiles, io, serving, versions
 from replication.errors import InputError
-from replication.experiments import checkpoint, dataset, lock, metrics, profiles, status
+from replication.experiments import checkpoint, dataset, lock, metrics, profiles, status, verify
 from replication.experiments.plan import RunFiles
 
 
@@ -345,6 +345,7 @@ def _train_and_write(args: argparse.Namespace) -> None:
     wall = time.perf_counter() - start
     io.write_json(files.timing, {"wall_s": round(wall, 2),
                                                    "epoch_s": [round(s, 2) for s in epoch_seconds]})
+    result["files"] = verify.digests(out)       # checked by every reader (experiments/verify.py)
     io.write_json(out, result)
     shutil.rmtree(files.partial, ignore_errors=True)
     t = result["test"]

@@ -25,7 +25,7 @@ import pandas as pd
 
 from replication import config, io
 from replication.errors import InputError
-from replication.experiments import bootstrap, plan, profiles, splits
+from replication.experiments import bootstrap, plan, profiles, splits, verify
 from replication.experiments.metrics import rounded
 
 # --- what the paper reports (quoted from its Table 1 and Table 2) -----------
@@ -94,6 +94,7 @@ def read_runs(specs: list[plan.RunSpec], results_dir: Path, profile: profiles.Pr
             raise InputError(f"run was made with profile '{got}', not '{profile.name}'",
                              path=s.path(results_dir), column="run.profile",
                              hint="use a separate --results-dir per profile")
+        verify.verify_run(s.path(results_dir), r, model=False)   # its predictions and history as the run wrote them
         out[s.name] = r
     return out
 
@@ -113,6 +114,7 @@ class RunPredictions:
 
     def _arrays(self, spec: plan.RunSpec) -> dict[str, np.ndarray]:
         if spec.name not in self._files:
+            verify.verify_run(spec.path(self.results_dir), model=False)
             self._files[spec.name] = io.load_npz(
                 spec.files(self.results_dir).predictions,
                 rebuild=f"`make table1` after deleting {spec.path(self.results_dir).name}")

@@ -20,7 +20,7 @@ import pandas as pd
 from replication import io
 from replication.datafiles import EVENT_COLUMNS  # the events.csv contract
 from replication.errors import InputError
-from replication.experiments import dataset, plan
+from replication.experiments import dataset, plan, verify
 from replication.processing import figure_data
 
 FIGURE_DURATION = 6   # paper, Figs. 10 and 11: "with 6s as input"
@@ -147,7 +147,8 @@ def read_json(path: str | Path) -> dict:
 
 def read_history(result: Path) -> dict[str, list]:
     """Per-epoch history of a run: ``{"epoch": [...], "loss": [...], "test_loss": [...], ...}``."""
-    path = run_files(result).history
+    path = _need(run_files(result).history)
+    verify.verify_run(_need(Path(result)), model=False)      # as the run wrote it, or named as damaged
     history = read_json(path)
     for key in ("epoch", "loss", "intent_loss", "lon_loss", "lat_loss"):
         if key not in history:
@@ -163,6 +164,7 @@ PREDICTION_ARRAYS = ("sample_index", "intent_true", "intent_prob", "lon_true", "
 def read_predictions(result: Path) -> dict[str, np.ndarray]:
     """Test-set predictions of a run (``X.predictions.npz``), all arrays."""
     path = _need(run_files(result).predictions)
+    verify.verify_run(_need(Path(result)), model=False)
     out = io.load_npz(path, rebuild="`make table1` after deleting the run's files")
     missing = [k for k in PREDICTION_ARRAYS if k not in out]
     if missing:
