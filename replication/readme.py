@@ -16,6 +16,13 @@ equals its snapshot, so a README number always comes from a file a command
 wrote.
 
     make table1 table2 && make readme      # regenerate, then commit README.md and docs/results/
+
+The result tables among them (:data:`RUN_TABLES`) say which commit their runs
+were made at (:data:`replication.experiments.tables.PROVENANCE`).
+:func:`check_provenance` (``tmmoe readme --check``, and a test of ``make
+test``) fails when the code that makes results (:data:`RESULT_CODE`) changed
+between that commit and HEAD, or the runs were made from uncommitted code:
+the README then no longer shows what HEAD produces.
 """
 
 from __future__ import annotations
@@ -28,6 +35,18 @@ from replication import config, io
 from replication.errors import InputError
 
 DOCUMENTS = (Path("README.md"), Path("docs") / "convergence.md")
+RUN_TABLES = ("results/table1.md", "results/table2.md", "results/control/convergence.md")
+"""Generated sources made from trained runs: each names the commit of its runs."""
+RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
+               ":(exclude)replication/plots", ":(exclude)replication/readme.py", ":(exclude)replication/bench.py",
+               ":(exclude)replication/check_install.py", ":(exclude)replication/fresh_clone.py",
+               ":(exclude)replication/notebook.py", ":(exclude)replication/versions.py",
+               ":(exclude)replication/cli.py", ":(exclude)replication/predict.py",
+               ":(exclude)replication/serving.py", ":(exclude)replication/registration.py",
+               ":(exclude)replication/experiments/engine.py", ":(exclude)replication/experiments/status.py")
+"""Git pathspec of the code whose change changes a result: data, processing, models, the protocol,
+the package's dependencies; not the figures, the tooling, serving or scheduling."""
+COMMIT = re.compile(r"`([0-9a-f]{7,40})`")
 SNAPSHOT_DIR = Path("docs") / "results"
 BLOCK = re.compile(r"(<!-- generated from (?P<src>\S+) by `make readme` -->\n)(?P<body>.*?)(<!-- end of (?P=src) -->)",
                    re.S)
@@ -77,13 +96,56 @@ def update(root: Path, results_root: Path | None = None) -> list[str]:
     return sources
 
 
+def check_provenance(root: Path) -> list[str]:
+    """Problems (one sentence each) with the provenance of the README's run tables; empty when every
+    one was made from clean code that equals HEAD's result code."""
+    from replication.experiments.tables import PROVENANCE
+    from replication.versions import git_output
+
+    problems = []
+    texts = {doc: (root / doc).read_text() for doc in DOCUMENTS if (root / doc).is_file()}
+    sources = [src for text in texts.values() for src, _ in blocks(text) if src in RUN_TABLES]
+    for source in dict.fromkeys(sources):
+        snap = snapshot_path(root, source)
+        line = next((ln for ln in snap.read_text().splitlines() if ln.startswith(PROVENANCE)), None) \
+            if snap.is_file() else None
+        if line is None:
+            problems.append(f"{source}: no provenance line (made before tables named their commit): "
+                            f"regenerate it and run `make readme`")
+            continue
+        if "uncommitted changes" in line:
+            problems.append(f"{source}: its runs were made from uncommitted code: commit, regenerate, "
+                            "`make readme`")
+        for commit in COMMIT.findall(line):
+            changed = git_output(root, "diff", "--name-only", commit, "HEAD", "--", *RESULT_CODE)
+            if changed is None:
+                problems.append(f"{source}: commit {commit} of its runs is not in this checkout's history")
+            elif changed:
+                files = changed.splitlines()
+                problems.append(f"{source}: the result code changed since its runs' commit {commit} "
+                                f"({', '.join(files[:5])}{' ...' if len(files) > 5 else ''}): regenerate it "
+                                "(`make table1 table2 control`) and run `make readme`")
+    return problems
+
+
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--root", type=Path, default=config.ROOT, help="repository root (default: this checkout)")
     parser.add_argument("--results-root", type=Path, default=None,
                         help="directory the block's paths are relative to (default --root)")
+    parser.add_argument("--check", action="store_true",
+                        help="only check that the run tables were made from HEAD's result code (writes nothing)")
 
 
 def command(args: argparse.Namespace) -> int:
+    if args.check:
+        problems = check_provenance(args.root)
+        for p in problems:
+            print(f"readme: {p}")
+        if problems:
+            raise InputError(f"{len(problems)} generated section(s) do not come from HEAD's code",
+                             path=args.root / "README.md", hint="regenerate them as listed above")
+        print("readme: every run table of README.md and docs/ was made from HEAD's result code")
+        return 0
     for source in update(args.root, args.results_root):
         print(f"readme: {source} -> {snapshot_path(args.root, source).relative_to(args.root)} and README.md")
     return 0

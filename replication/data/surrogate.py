@@ -155,8 +155,8 @@ WANDER_SD_M = 0.20               # in-lane lateral wander (within-drive sd of th
 WANDER_VEL_SD = 0.05             # its lateral-velocity sd (m/s): natural frequency 0.25 rad/s
 WANDER_DAMPING = 0.7             # damping ratio of the second-order wander process
 LATERAL_BIAS_SD_M = 0.10         # per-driver mean offset from the lane centre
-LC_RAMP = 0.40                   # lateral speed builds up (and dies down) over this share of a change
-LC_DURATION_SCALE = 1.38         # lane-change duration = scale x SUMO's 3.75 m / maxSpeedLat x driver factor
+LC_RAMP = 0.50                   # lateral speed builds up (and dies down) over this share of a change
+LC_DURATION_SCALE = 1.46         # lane-change duration = scale x SUMO's W / maxSpeedLat x driver factor (1.38 x 3.75 / 3.54: the narrower real lanes)
 LC_DURATION_CV = 0.40            # per-driver lognormal factor, mean 1
 LC_DURATION_RANGE_S = (1.5, 13.0)
 ABORT_SHARE = 0.05               # aborted attempts per completed lane change

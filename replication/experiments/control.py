@@ -22,7 +22,7 @@ import numpy as np
 from replication import config, io
 from replication.errors import InputError
 from replication.experiments import plan, profiles, run
-from replication.experiments.tables import read_runs
+from replication.experiments.tables import provenance_note, read_runs
 
 TASKS = ("intent", "lon", "lat")
 
@@ -70,7 +70,7 @@ def report(fast_dir: Path, control_dir: Path) -> tuple[str, dict]:
     for k, h in hist.items():
         val, test = _losses(h, "val_"), _losses(h, "test_")
         curves[k] = {"val": _score(val), "test": _score(test), "val_tasks": val, "test_tasks": test}
-    lines = [f"# Under-training control: {spec.name}", "",
+    lines = [f"# Under-training control: {spec.name}", "", *provenance_note(runs), "",
              f"The `fast` run stops early (patience {profiles.FAST.patience}, cap {profiles.FAST.epochs} epochs); "
              f"the `control` run trains the same configuration for {profiles.CONTROL.epochs} epochs without "
              "early stopping, with its rate schedule stretched three times, and evaluates the test set after "

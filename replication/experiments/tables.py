@@ -314,6 +314,27 @@ def training_notes(runs: dict[str, dict], specs: list[plan.RunSpec]) -> list[str
     return lines
 
 
+PROVENANCE = "Made from runs of commit"
+"""The provenance line's opening words: :func:`replication.readme.check_provenance` finds the commit after them."""
+
+
+def provenance_note(runs: dict[str, dict]) -> list[str]:
+    """Which code and libraries the runs were made with: the commit(s), whether the checkout was clean,
+    Python and the library versions (from each result's ``environment``)."""
+    envs = [r.get("environment") or {} for r in runs.values()]
+    commits = sorted({(e.get("git") or {}).get("commit") or "unknown" for e in envs})
+    modified = any((e.get("git") or {}).get("code_modified") for e in envs)
+    libs: dict[str, set] = {}
+    for e in envs:
+        for name, version in (e.get("libraries") or {}).items():
+            libs.setdefault(name, set()).add(version)
+    pythons = sorted({e.get("python") or "unknown" for e in envs})
+    lib_text = ", ".join(f"{n} {'/'.join(sorted(v))}" for n, v in libs.items())
+    state = "with uncommitted changes under replication/" if modified else "clean checkout"
+    return [f"{PROVENANCE} {', '.join(f'`{c[:12]}`' for c in commits)} ({state}); Python {'/'.join(pythons)}"
+            + (f", {lib_text}." if lib_text else ".")]
+
+
 def table1_markdown(frame: pd.DataFrame, profile: profiles.Profile, notes: list[str] = ()) -> str:
     durations = profile.durations
     lines = [f"# Table 1: model performance comparison (profile `{profile.name}`)", "", _protocol_note(profile), ""]
@@ -513,10 +534,12 @@ def table2_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bo
     return pd.DataFrame(rows)
 
 
-def table2_markdown(frame: pd.DataFrame, profile: profiles.Profile) -> str:
+def table2_markdown(frame: pd.DataFrame, profile: profiles.Profile, notes: list[str] = ()) -> str:
     lines = [f"# Table 2: TMMOE at 6 s with one decision variable removed (profile `{profile.name}`)", "",
              f"Test-set metrics, {_uncertainty_note(profile)}; in parentheses the paper's Table 2 "
              "(its first row is TMMOE at 6 s from Table 1).", ""]
+    if notes:
+        lines += list(notes) + [""]
     for split in profile.table2_splits:
         f = frame[frame.split == split]
         lines += [f"## {SPLIT_LABEL[split].capitalize()}", "", "| Remove variable | Task | Acc | RMSE | MAE |",
@@ -581,13 +604,16 @@ def command(args: argparse.Namespace) -> int:
         claims = claims_frame(profile, results_dir, partial)
         lead = lead_time_frame(profile, results_dir, partial)
         present = [s for s in specs if s.path(results_dir).exists()] if partial else specs
-        notes = training_notes(read_runs(present, results_dir, profile), present) if present else []
+        everything = present + [s for s in plan.baseline_runs(profile) if s.path(results_dir).exists()]
+        notes = (provenance_note(read_runs(everything, results_dir, profile))
+                 + training_notes(read_runs(present, results_dir, profile), present)) if present else []
         md = "\n".join([table1_markdown(frame, profile, notes), claims_markdown(claims, profile),
                         lead_time_markdown(lead, profile)])
     else:
         frame = table2_frame(profile, results_dir, partial)
-        md = table2_markdown(frame, profile)
         specs = plan.table2_runs(profile)
+        present = [s for s in specs if s.path(results_dir).exists()]
+        md = table2_markdown(frame, profile, provenance_note(read_runs(present, results_dir, profile)) if present else [])
     if partial:
         print(f"PARTIAL: {len(absent)} of {len(needed)} runs are missing; their cells read \"missing\" "
               f"(nothing written; `tmmoe status --profile {profile.name}` shows the progress)\n")
