@@ -96,6 +96,35 @@ def update(root: Path, results_root: Path | None = None) -> list[str]:
     return sources
 
 
+def _code_of(text: str) -> str | None:
+    """A Python module's syntax tree without its docstrings (comments are not in it), or ``None``."""
+    import ast
+
+    try:
+        tree = ast.parse(text)
+    except SyntaxError:
+        return None
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and \
+                isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False)
+
+
+def _same_code(root: Path, commit: str, path: str) -> bool:
+    """Whether ``path`` differs between ``commit`` and HEAD in its docstrings and comments only."""
+    from replication.versions import git_output
+
+    if not path.endswith(".py"):
+        return False
+    old, new = git_output(root, "show", f"{commit}:{path}"), git_output(root, "show", f"HEAD:{path}")
+    if old is None or new is None:
+        return False
+    a, b = _code_of(old), _code_of(new)
+    return a is not None and a == b
+
+
 def check_provenance(root: Path) -> list[str]:
     """Problems (one sentence each) with the provenance of the README's run tables; empty when every
     one was made from clean code that equals HEAD's result code."""
@@ -120,8 +149,9 @@ def check_provenance(root: Path) -> list[str]:
             changed = git_output(root, "diff", "--name-only", commit, "HEAD", "--", *RESULT_CODE)
             if changed is None:
                 problems.append(f"{source}: commit {commit} of its runs is not in this checkout's history")
-            elif changed:
-                files = changed.splitlines()
+                continue
+            files = [f for f in changed.splitlines() if not _same_code(root, commit, f)]
+            if files:
                 problems.append(f"{source}: the result code changed since its runs' commit {commit} "
                                 f"({', '.join(files[:5])}{' ...' if len(files) > 5 else ''}): regenerate it "
                                 "(`make table1 table2 control`) and run `make readme`")

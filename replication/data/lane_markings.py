@@ -8,17 +8,21 @@ those points in a plain CSV, ``lineId,x_ft,y_ft`` (image feet, origin top
 left, y down, like CitySim's ``...ft`` columns), one row per picked point.
 :func:`read_lane_markings` validates it and returns metres.
 
-CitySim itself ships lane geometry per site as a pickled NumPy object array.
+CitySim itself ships lane geometry per site as a pickled NumPy object array
+(copies of three real files, with provenance: ``replication/data/citysim_lanes/``).
 Unpickling runs code stored in the file, so ``tmmoe convert-lanes IN.npy
-OUT.csv`` refuses to do it unless ``--allow-pickle`` is given. Assumed
-structure (the public CitySim documentation does not describe the file):
-a sequence (object array, list or dict values) of lane polygons, each an
-``(N, 2)`` array of image points outlining one lane; pixels by default
-(``--px-per-ft`` converts), feet with ``--units ft``. A plain numeric
-``(K, N, 2)`` array loads without pickle and is accepted without the flag.
-Each polygon's two long sides become marking lines; sides shared by
-neighbouring lanes (closer than ``MERGE_TOL_M``) are merged; every line is
-resampled to ``--points`` points (8 to 10, as in the paper).
+OUT.csv`` refuses to do it unless ``--allow-pickle`` is given. Structure: a
+sequence (object array, list or dict values) of lane outlines, each an OpenCV
+contour ``(N, 1, 2)`` (or ``(N, 2)``) of image points drawn by hand around
+one lane; pixels by default (``--px-per-ft`` converts), feet with ``--units
+ft``. A plain numeric ``(K, N, 2)`` array loads without pickle and is
+accepted without the flag. Each outline's two long sides become marking lines
+(:func:`outline_sides`: the end caps across the road are dropped); sides of
+adjacent outlines that run within ``MERGE_TOL_M`` of each other along the road
+are one line; outlines spanning less than ``THROUGH_SHARE`` of the road
+(ramps, tapers) are left out with a note. Every line keeps the picked
+vertices of its sides, or is resampled to ``--points`` points (8 to 10, as
+in the paper). Freeway B gives its 8 lines.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ lanes per direction. The reconstruction projects every line onto the
 outermost one by multiples of the lane width, so it needs one complete
 carriageway at least."""
 MERGE_TOL_M = 0.75
+"""Two sides are one line when their median distance along the road is below this (Freeway B: 0.2 m)."""
 MAX_COORDINATE_FT = 1e5
 """Largest plausible image coordinate (ft): about 30 km, far beyond any drone image."""
 CROSSING_TOL_M = 0.25
