@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import fnmatch
+import logging
 import os
 import signal
 import socket
@@ -169,13 +170,17 @@ def ray_connect(ray, address: str | None, **init_kwargs) -> None:
     _check_reachable(address)
     if address is None:   # a new cluster on this machine: no dashboard
         init_kwargs.setdefault("include_dashboard", False)
+    init_kwargs.setdefault("logging_level", logging.WARNING)   # Ray's INFO lines would precede a one-line error
     try:
         ray.init(address=address, log_to_driver=False, **init_kwargs)
     except (ConnectionError, RuntimeError, ValueError) as exc:
-        raise InputError(f"cannot connect to the Ray cluster at '{address}' ({exc})".replace("\n", " "),
-                         column="--address",
-                         hint="start it with `ray start --head` (docs/cluster.md) or leave --address out "
-                              "for a cluster on this machine") from None
+        reason = " ".join(str(exc).split())
+        hint = ("copy the head node's ~/.ray/auth_token to ~/.ray/auth_token here, or point RAY_AUTH_TOKEN_PATH "
+                "at a copy (docs/cluster.md, \"Starting a Ray cluster\")" if "token" in reason.lower() else
+                "start it with `ray start --head` (docs/cluster.md) or leave --address out "
+                "for a cluster on this machine")
+        raise InputError(f"cannot connect to the Ray cluster at '{address}' ({reason[:300]})",
+                         column="--address", hint=hint) from None
 
 
 def _check_reachable(address: str | None, timeout: float = 5.0) -> None:
