@@ -59,7 +59,7 @@ def fig06_lane_reconstruction(view):
     b.set_xlabel("s along the road (m)")
     b.set_ylabel("lateral offset (m)")
     b.legend(ncol=2, loc="best")
-    style.panel_label(b, "b", f"{name}: points (x) minus k x {w:g} m = projection (o)")
+    style.panel_label(b, "b", f"{name}: points (x) minus k x {w:.2f} m (measured) = projection (o)")
 
     for i, (line_id, k) in enumerate(zip(c.line_ids, c.line_k)):
         pts = m[m["line_id"] == line_id]
