@@ -205,3 +205,40 @@ def test_lane_change_times_on_the_curved_road_within_one_step(direction, side, l
     assert abs(row["lce_start_s"] - lce) <= STEP
     assert abs(row["lce_end_s"] - end) <= STEP
     assert (got.loc[[900, 901], "kind"] == "LK").all()
+
+
+# --- the whole chain: convert-lanes output and a scene on the real road ----------------------------
+@pytest.mark.e2e
+def test_tmmoe_data_accepts_the_converted_freeway_b_lines_with_a_scene_on_that_road(tmp_path, capsys):
+    import json
+
+    from replication import cli
+    from test_processing_toys import citysim_csv
+
+    src = tmp_path / "freeway_b"
+    src.mkdir()
+    assert cli.main(["convert-lanes", str(LANES / "FreewayBLanes.npy"), str(src / "lane_markings.csv"),
+                     "--allow-pickle", "--px-per-ft", f"{surrogate.PX_PER_FT:.6f}"]) == 0
+    t = np.arange(0, 27, 1 / 30)
+    cars = []
+    for j, direction in enumerate(("+x", "-x")):
+        width = _edge_and_width(direction)[1]
+        for lane in range(3):                        # lane keepers on every lane
+            cars.append(curved_vehicle(1 + 10 * j + lane, t, 5 + 24.0 * t, np.full_like(t, (lane + 0.5) * width),
+                                       direction))
+        for k, (side, lane, t0) in enumerate(((+1, 0, 9.0), (-1, 2, 14.0))):   # a left and a right change
+            d = (lane + 0.5) * width + side * width * 0.5 * (1 - np.cos(np.pi * np.clip((t - t0) / 5.0, 0, 1)))
+            cars.append(curved_vehicle(5 + 10 * j + k, t, 15 + 25.0 * t, d, direction))
+    tracks = pd.concat(cars, ignore_index=True).sort_values(["frame", "car_id"], kind="stable")
+    citysim_csv(tracks).to_csv(src / "scene.csv", index=False)
+    out = tmp_path / "data"
+    assert cli.main(["data", "--source", str(src), "--data-dir", str(out), "--durations", "3"]) == 0
+    capsys.readouterr()
+    events_csv = pd.read_csv(out / "events.csv")
+    kinds = dict(zip(events_csv["carId"], events_csv["intention"]))
+    assert {kinds[c] for c in (5, 15)} == {"LCL"} and {kinds[c] for c in (6, 16)} == {"LCR"}
+    assert all(kinds.get(c, "LK") == "LK" for c in (1, 2, 3, 11, 12, 13))
+    report = json.loads((out / "data_report.json").read_text())
+    cw = report["processing"]["carriageways"] if "processing" in report else report["carriageways"]
+    assert sorted(cw) == ["+x", "-x"] and all(c["lanes"] == 3 for c in cw.values())
+    assert all(len(c["residuals"]) == 4 and max(r["rms_m"] for r in c["residuals"]) < 0.4 for c in cw.values())
