@@ -239,6 +239,6 @@ def test_tmmoe_data_accepts_the_converted_freeway_b_lines_with_a_scene_on_that_r
     assert {kinds[c] for c in (5, 15)} == {"LCL"} and {kinds[c] for c in (6, 16)} == {"LCR"}
     assert all(kinds.get(c, "LK") == "LK" for c in (1, 2, 3, 11, 12, 13))
     report = json.loads((out / "data_report.json").read_text())
-    cw = report["processing"]["carriageways"] if "processing" in report else report["carriageways"]
+    cw = report["processing"]["carriageways"]
     assert sorted(cw) == ["+x", "-x"] and all(c["lanes"] == 3 for c in cw.values())
     assert all(len(c["residuals"]) == 4 and max(r["rms_m"] for r in c["residuals"]) < 0.4 for c in cw.values())
