@@ -274,6 +274,48 @@ def test_citysim_npy_without_the_opt_in_flag(tmp_path):
 
 
 @pytest.mark.e2e
+def test_citysim_lane_outline_without_two_long_sides(tmp_path):
+    """A real Freeway B file with one vertex dragged across the road: the outline is named."""
+    from replication.data.freeway_b import LANE_FILE
+
+    lanes = np.load(LANE_FILE, allow_pickle=True)
+    arr = np.empty(len(lanes), dtype=object)
+    arr[:] = [np.asarray(p, float).reshape(-1, 2) for p in lanes]
+    arr[2][len(arr[2]) // 4] += [0.0, 2000.0]
+    src = tmp_path / "lanes.npy"
+    np.save(src, arr, allow_pickle=True)
+    dst = tmp_path / "out" / "lane_markings.csv"
+    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "2.2", "--allow-pickle"), str(src),
+                       "lane outline 2 has", "outline 2")
+    assert not dst.parent.exists()
+
+
+@pytest.mark.e2e
+def test_a_line_of_spaces_in_a_trajectory_file(source, tmp_path):
+    path = source / "rec1.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    lines.insert(10, "   \n")
+    path.write_text("".join(lines))
+    run_data(source, tmp_path / "out", str(path), "row 11", "holds only spaces")
+
+
+@pytest.mark.e2e
+def test_a_damaged_run_file_is_named_by_verify_runs(tmp_path):
+    from replication import io
+    from replication.experiments import plan, profiles, verify
+
+    spec = plan.table1_runs(profiles.get_profile("smoke"))[0]
+    files = spec.files(tmp_path / "results")
+    files.result.parent.mkdir(parents=True)
+    io.write_npz(files.predictions, lon_pred=np.arange(500.0))
+    io.write_json(files.history, {"epoch": [1]})
+    io.write_json(files.result, {"run": {"kind": "baselines"}, "files": verify.digests(files.result)})
+    files.predictions.write_bytes(files.predictions.read_bytes()[:-50])
+    assert_clear_error(tmmoe("verify-runs", "--profile", "smoke", "--results-dir", tmp_path / "results"),
+                       files.predictions.name, "is damaged or was changed after the run", "rerun `make table1`")
+
+
+@pytest.mark.e2e
 def test_npy_that_is_not_numpy(tmp_path):
     src = tmp_path / "lanes.npy"
     src.write_text("lineId,x_ft,y_ft\n")
