@@ -266,8 +266,9 @@ def test_citysim_npy_without_the_opt_in_flag(tmp_path):
     r = tmmoe("convert-lanes", src, dst, "--px-per-ft", "10")
     assert_clear_error(r, str(src), "holds a pickled object array", "rerun with --allow-pickle")
     assert not dst.parent.exists()
-    # with the flag the same file converts, and the result is a valid markings file
-    ok = tmmoe("convert-lanes", src, dst, "--px-per-ft", "10", "--allow-pickle")
+    # with the flag the same file converts (its rectangles have two vertices per side: the lines are
+    # resampled), and the result is a valid markings file
+    ok = tmmoe("convert-lanes", src, dst, "--px-per-ft", "10", "--allow-pickle", "--points", "10")
     assert ok.returncode == 0, ok.stderr
     assert pd.read_csv(dst)["lineId"].nunique() == 4
     assert [p.name for p in dst.parent.iterdir()] == ["lane_markings.csv"]
