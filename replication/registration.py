@@ -99,10 +99,11 @@ def install() -> None:
 def import_tensorflow_quietly() -> None:
     """Import TensorFlow and Keras with the C++ start-up lines kept off stderr.
 
-    Loading TensorFlow's shared libraries prints a few lines (CUDA probing,
-    absl's pre-initialisation warning) straight to file descriptor 2, before
-    ``TF_CPP_MIN_LOG_LEVEL`` can take effect; a command's one-line error
-    would follow them. The ``tmmoe`` commands that use a model import
+    Loading TensorFlow's shared libraries, and its first probe of the devices,
+    print a few lines (CUDA probing, absl's pre-initialisation warning, a
+    failed ``cuInit`` on a machine without a GPU) straight to file descriptor
+    2, some of them at error level; a command's one-line error would follow
+    them. The devices are probed here too, while the lines go nowhere. The ``tmmoe`` commands that use a model import
     TensorFlow through this function; ``TF_CPP_MIN_LOG_LEVEL=0`` (or 1)
     shows the lines again. A failing import still raises its Python error.
     """
@@ -117,8 +118,10 @@ def import_tensorflow_quietly() -> None:
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 2)
-        import tensorflow  # noqa: F401
+        import tensorflow
         import keras  # noqa: F401,F811
+
+        tensorflow.config.list_physical_devices()   # the device probe (cuInit) prints its own lines
     finally:
         sys.stderr.flush()
         os.dup2(saved, 2)

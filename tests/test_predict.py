@@ -252,6 +252,12 @@ def test_a_truncated_model_is_named_damaged_in_one_line_without_tensorflow_chatt
     assert r.returncode == 2 and len(lines) == 1, r.stderr
     assert "cut.keras" in lines[0] and "Keras model archive" in lines[0] and "File not found" not in lines[0]
     assert "rebuild" in lines[0] and not (tmp_path / "p.csv").exists()
+    # a good model loads (TensorFlow probes its devices), then the samples are missing: still one line
+    r = subprocess.run([str(ROOT / ".venv" / "bin" / "tmmoe"), "predict", "--run", str(trained["result"]),
+                        "--samples", str(tmp_path / "none.npz"), "--out", str(tmp_path / "p.csv")],
+                       capture_output=True, text=True, env=env, timeout=300)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and "none.npz" in lines[0], r.stderr
 
 
 @pytest.mark.slow
