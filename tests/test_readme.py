@@ -10,7 +10,7 @@ from replication.errors import InputError
 
 def test_every_generated_block_equals_its_snapshot():
     found = [b for doc in readme.DOCUMENTS for b in readme.blocks((config.ROOT / doc).read_text())]
-    assert {s for s, _ in found} >= {"results/data/data_report.md"}
+    assert {s for s, _ in found} >= {"data/data_report.md"}
     for source, body in found:
         snap = readme.snapshot_path(config.ROOT, source)
         assert snap.is_file(), f"{snap} is missing: run `make readme`"
