@@ -97,18 +97,29 @@ def update(root: Path, results_root: Path | None = None) -> list[str]:
 
 
 def _code_of(text: str) -> str | None:
-    """A Python module's syntax tree without its docstrings (comments are not in it), or ``None``."""
+    """A Python module's syntax tree without its docstrings (comments are not in it), or ``None``.
+
+    Every statement that is a bare string (a module, class or function
+    docstring, or an attribute docstring after an assignment) does nothing
+    and is left out.
+    """
     import ast
 
     try:
         tree = ast.parse(text)
     except SyntaxError:
         return None
+
+    def bare_string(stmt) -> bool:
+        return isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant) and \
+            isinstance(stmt.value.value, str)
+
     for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and \
-                isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
-            node.body = body[1:] or [ast.Pass()]
+        for field in ("body", "orelse", "finalbody"):
+            body = getattr(node, field, None)
+            if isinstance(body, list) and any(isinstance(b, ast.stmt) for b in body):
+                kept = [b for b in body if not bare_string(b)]
+                setattr(node, field, kept or [ast.Pass()])
     return ast.dump(tree, include_attributes=False)
 
 

@@ -62,8 +62,8 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
     snap.write_text(f"# Table 1\n\n{PROVENANCE} `{made[:12]}` (clean checkout); Python 3.11.\n")
     assert readme.check_provenance(root) == []
     # docstrings and comments change: still the same code
-    code.write_text('"""Module, better described."""\n\nWIDTH = 3.75  # metres\n\n\ndef f():\n    """More doc."""\n'
-                    '    return WIDTH\n')
+    code.write_text('"""Module, better described."""\n\nWIDTH = 3.75  # metres\n"""The lane width."""\n\n\n'
+                    'def f():\n    """More doc."""\n    return WIDTH\n')
     _git(root, "commit", "-qam", "b")
     assert readme.check_provenance(root) == []
     # the code changes: the table no longer shows what HEAD makes
