@@ -103,9 +103,10 @@ def import_tensorflow_quietly() -> None:
     print a few lines (CUDA probing, absl's pre-initialisation warning, a
     failed ``cuInit`` on a machine without a GPU) straight to file descriptor
     2, some of them at error level; a command's one-line error would follow
-    them. The devices are probed here too, while the lines go nowhere. The ``tmmoe`` commands that use a model import
-    TensorFlow through this function; ``TF_CPP_MIN_LOG_LEVEL=0`` (or 1)
-    shows the lines again. A failing import still raises its Python error.
+    them. The devices are probed here too, while the lines go nowhere. The
+    ``tmmoe`` commands that use a model import TensorFlow through this
+    function; ``TF_CPP_MIN_LOG_LEVEL=0`` (or 1) shows the lines again. A
+    failing import still raises its Python error.
     """
     import os
     import sys
