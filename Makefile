@@ -90,12 +90,15 @@ else
 SOURCE_DIR  := $(CITYSIM_DIR)
 SOURCE_DEP  :=
 endif
+# the paper's inputs, and the same windows with causal inputs (the *-causal profiles), from one `tmmoe data`
 SAMPLES     := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s.npz)
+SAMPLES_CAUSAL := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s_causal.npz)
+PROFILE_SAMPLES := $(if $(filter %-causal,$(PROFILE)),$(SAMPLES_CAUSAL),$(SAMPLES))
 DATA_SIG    := $(DATA_DIR)/.source
 DATA_CODE   := $(wildcard replication/processing/*.py) replication/data/citysim.py replication/data/lane_markings.py
 SIGNATURE    = printf 'source %s\nsettings %s\n' "$$(cd -- '$(SOURCE_DIR)' 2>/dev/null && pwd -P || echo '$(SOURCE_DIR) (absent)')" '$(DATA_ARGS)'; \
                (cd -- '$(SOURCE_DIR)' 2>/dev/null && find -L . -maxdepth 1 -name '*.csv' -printf 'file %P %s %T@\n' | LC_ALL=C sort); \
-               for f in $(notdir $(SAMPLES)) events.csv data_report.json; do \
+               for f in $(notdir $(SAMPLES) $(SAMPLES_CAUSAL)) events.csv data_report.json; do \
                  test -f '$(DATA_DIR)'/"$$f" || echo "missing $$f"; done
 
 .PHONY: surrogate data FORCE
@@ -124,7 +127,7 @@ $(DATA_DIR)/.done: $(SOURCE_DEP) $(DATA_SIG) $(STAMP) $(DATA_CODE)
 	@sig="$$($(SIGNATURE))"; printf '%s\n' "$$sig" > '$(DATA_SIG)'
 	touch $@
 
-$(SAMPLES) $(DATA_DIR)/events.csv $(DATA_DIR)/road.json $(DATA_DIR)/figure_vehicles.npz: $(DATA_DIR)/.done
+$(SAMPLES) $(SAMPLES_CAUSAL) $(DATA_DIR)/events.csv $(DATA_DIR)/road.json $(DATA_DIR)/figure_vehicles.npz: $(DATA_DIR)/.done
 
 # ---------------------------------------------------------------- runs and tables
 # One result file per (model, D, split, fold) run and per (D, split, fold) of
@@ -171,7 +174,7 @@ $(RUNS_BASELINES): $(BASELINE_CODE)
 # crossing); the anticipation reads the data's events, road and samples (crossing times, validation)
 TABLE1_FILES := $(addprefix $(RESULTS_DIR)/,table1.csv table1.md table1_claims.csv horizons.csv horizons.md \
                 anticipation.csv anticipation.md anticipation_curve.csv)
-$(TABLE1_FILES) &: $(RUNS_TABLE1) $(RUNS_BASELINES) $(TABLE_DEPS) $(SAMPLES) $(DATA_DIR)/events.csv $(DATA_DIR)/road.json
+$(TABLE1_FILES) &: $(RUNS_TABLE1) $(RUNS_BASELINES) $(TABLE_DEPS) $(PROFILE_SAMPLES) $(DATA_DIR)/events.csv $(DATA_DIR)/road.json
 	$(TMMOE) table1 --profile $(PROFILE) --results-dir $(RESULTS_DIR) --data-dir $(DATA_DIR) --quiet
 
 $(RESULTS_DIR)/table2.csv $(RESULTS_DIR)/table2.md &: $(RUNS_TABLE2) $(TABLE_DEPS)

@@ -68,8 +68,16 @@ class Samples:
         return splits.vehicle_keys(self.recording, self.car_id)
 
 
-def samples_path(data_dir: str | Path, duration: int) -> Path:
-    return Path(data_dir) / f"samples_{int(duration)}s.npz"
+INPUTS: tuple[str, ...] = ("paper", "causal")
+"""The two input processings of ``tmmoe data``: the paper's centred smoothing (``samples_{D}s.npz``) and
+inputs from the past only (``samples_{D}s_causal.npz``; docs/deviations.md)."""
+
+
+def samples_path(data_dir: str | Path, duration: int, inputs: str = "paper") -> Path:
+    """``DATA_DIR/samples_{D}s.npz`` for the paper's inputs, ``samples_{D}s_causal.npz`` for the causal ones."""
+    if inputs not in INPUTS:
+        raise ValueError(f"inputs must be one of {INPUTS}, got {inputs!r}")
+    return Path(data_dir) / f"samples_{int(duration)}s{'' if inputs == 'paper' else '_' + inputs}.npz"
 
 
 def load_samples(path: str | Path) -> Samples:

@@ -72,6 +72,12 @@ class Run:
     result: dict | None = None
 
     @property
+    def inputs(self) -> str:
+        """The input processing the run was trained on (its profile's ``inputs``; ``"paper"`` for a bare
+        ``.keras`` file, which does not record it)."""
+        return ((self.result or {}).get("profile") or {}).get("inputs", "paper")
+
+    @property
     def timesteps(self) -> int:
         """Input length T (10 Hz steps)."""
         return int(self.model.inputs[0].shape[1])
@@ -130,7 +136,7 @@ class Run:
                                       "--durations", str(self.duration)])
             with contextlib.redirect_stdout(sys.stderr):
                 pipeline.command(args)
-            samples = dataset.load_samples(dataset.samples_path(tmp, self.duration))
+            samples = dataset.load_samples(dataset.samples_path(tmp, self.duration, self.inputs))
             return self._frame(samples, self._windows(samples, source=Path(source)))
 
     def _windows(self, samples, source: Path | None = None) -> np.ndarray:

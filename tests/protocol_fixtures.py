@@ -141,14 +141,12 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
     from replication.experiments import metrics, plan, verify
 
     truth = _fake_test_set()
-    timing = (truth["lc_class"], truth["time_to_lce"])
     for spec in plan.table1_runs(profile) + plan.table2_runs(profile):
         acc, lon, lat = model_value(spec)
         pred = {"intent_prob": _fake_prob(truth["intent_true"], acc), "lon_pred": truth["lon_true"] + lon,
                 "lat_pred": truth["lat_true"] + lat}
         test = metrics.evaluate(y_intent=truth["intent_true"], prob=pred["intent_prob"], y_lon=truth["lon_true"],
                                 lon=pred["lon_pred"], y_lat=truth["lat_true"], lat=pred["lat_pred"])
-        test["intent"]["lead_time"] = metrics.lead_time_metrics(truth["intent_true"], pred["intent_prob"], *timing)
         io.write_npz(spec.files(results_dir).predictions, **truth, **pred, **_fake_validation(truth),
                      val_intent_prob=pred["intent_prob"])
         io.write_json(spec.path(results_dir), {"run": {"kind": "model", "profile": profile.name},
@@ -169,8 +167,6 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
                                        y_lat=truth["lat_true"], lat=pred.get(f"{name}_lat"))
         for name in ("majority", "logistic_regression"):
             b[name] = metrics.evaluate(y_intent=truth["intent_true"], prob=pred[f"{name}_prob"])
-            b[name]["intent"]["lead_time"] = metrics.lead_time_metrics(truth["intent_true"], pred[f"{name}_prob"],
-                                                                       *timing)
         io.write_npz(spec.files(results_dir).predictions, **truth, **pred, **_fake_validation(truth))
         io.write_json(spec.path(results_dir), {"run": {"kind": "baselines", "profile": profile.name}, "baselines": b,
                                                "files": verify.digests(spec.path(results_dir))})

@@ -62,8 +62,7 @@ def test_baselines_command_writes_json_and_skips_when_done(tmp_path, capsys):
     r = json.loads(out.read_text())
     assert r["run"] == {"kind": "baselines", "profile": "smoke", "duration": 6, "split": "random", "fold": 1}
     assert r["data"]["n_test"] > 0
-    lead = r["baselines"]["logistic_regression"]["intent"]["lead_time"]
-    assert [b["bin"] for b in lead][0] == "0-0.5 s" and sum(b["n"] for b in lead) > 0
+    assert r["baselines"]["logistic_regression"]["intent"]["acc"] is not None
     with np.load(RunFiles.of(out).predictions) as z:
         assert z["ridge_lon"].shape == (r["data"]["n_test"], 30) and z["majority_prob"].shape[1] == 3
         assert z["idm_lon"].shape == z["kalman_ca_lat"].shape == (r["data"]["n_test"], 30)

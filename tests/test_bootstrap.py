@@ -87,18 +87,9 @@ def test_resamples_are_seeded():
     assert bootstrap.interval([t], "rmse", 100, label="x") != bootstrap.interval([t], "rmse", 100, label="y")
 
 
-def test_lead_time_bins_count_anticipation_against_the_coming_lane_change():
-    # one LCL changer with windows 4, 2.5, 1.2 and 0.3 s before its LCE (LCD starts 1.5 s before it),
-    # one lane keeper; the model says LCL from 2.5 s on
+def test_intention_metrics_recall_and_macro_f1_skip_an_absent_class():
     y = np.array([0, 0, 1, 1, 0])
-    lc_class = np.array([1, 1, 1, 1, 0])
-    tt = np.array([4.0, 2.5, 1.2, 0.3, np.nan])
     prob = np.eye(3)[[0, 1, 1, 1, 1]]
-    bins = {b["bin"]: b for b in metrics.lead_time_metrics(y, prob, lc_class, tt)}
-    assert list(bins) == ["0-0.5 s", "0.5-1 s", "1-1.5 s", "1.5-2 s", "2-3 s", "3-5 s"]
-    assert bins["2-3 s"] == {"bin": "2-3 s", "n": 1, "n_lc_label": 0, "acc": 0.0, "p_lc": 1.0, "mean_prob": 1.0}
-    assert bins["3-5 s"]["p_lc"] == 0.0 and bins["3-5 s"]["acc"] == 1.0
-    assert bins["0-0.5 s"]["n_lc_label"] == 1 and bins["0.5-1 s"]["n"] == 0 and bins["0.5-1 s"]["p_lc"] is None
     m = metrics.intention_metrics(y, prob)
     assert m["recall"] == {"LK": pytest.approx(1 / 3, abs=1e-6), "LCL": 1.0, "LCR": None}
     assert m["macro_f1"] == pytest.approx(f1_score(y, prob.argmax(1), average="macro", labels=[0, 1]))

@@ -9,6 +9,7 @@ import tensorflow as tf
 
 from replication import config
 from replication.models import TASKS, UncertaintyLoss
+from replication.models.loss import stationary_sigma2
 
 
 def random_batch(n: int = 12, label: str = "batch"):
@@ -41,14 +42,14 @@ def numpy_eq16(y_true, y_pred, log_sigma):
 
 def set_log_sigma(layer, values):
     for task in TASKS:
-        layer.log_sigma[task].assign(values[task])
+        layer.theta[task].assign(values[task] / layer.log_sigma_scale)
 
 
-@pytest.mark.parametrize("label", ["a", "b", "c"])
-def test_loss_equals_eq16_in_numpy(label):
+@pytest.mark.parametrize("label,scale", [("a", 1.0), ("b", 1.0), ("c", 1.0), ("d", 20.0)])
+def test_loss_equals_eq16_in_numpy(label, scale):
     y_true, y_pred = random_batch(label=label)
     log_sigma = dict(zip(TASKS, config.rng("test_loss", "sigma", label).normal(scale=0.7, size=3)))
-    layer = UncertaintyLoss()
+    layer = UncertaintyLoss(log_sigma_scale=scale)
     set_log_sigma(layer, log_sigma)
     out = {k: float(v) for k, v in layer(y_true, y_pred).items()}
     total, l_c, l_r1, l_r2 = numpy_eq16(y_true, y_pred, log_sigma)
@@ -67,26 +68,58 @@ def test_initial_sigmas_are_one_and_positive_always():
     assert all(float(s) > 0 for s in layer.sigmas().values())
 
 
-def test_gradients_reach_the_sigmas():
+@pytest.mark.parametrize("scale", [1.0, 20.0])
+def test_gradients_reach_the_sigmas(scale):
     y_true, y_pred = random_batch(label="grad")
     log_sigma = {"intent": 0.3, "lon": -0.2, "lat": 0.5}
-    layer = UncertaintyLoss()
+    layer = UncertaintyLoss(log_sigma_scale=scale)
     set_log_sigma(layer, log_sigma)
     with tf.GradientTape() as tape:
         out = layer(y_true, y_pred)
-    variables = [layer.log_sigma[t] for t in TASKS]
+    variables = [layer.theta[t] for t in TASKS]
     grads = dict(zip(TASKS, (float(g) for g in tape.gradient(out["loss"], variables))))
     _, l_c, l_r1, l_r2 = numpy_eq16(y_true, y_pred, log_sigma)
-    # d/ds [exp(-2s) L + s] = 1 - 2 exp(-2s) L ; d/ds [exp(-2s) L / 2 + s] = 1 - exp(-2s) L
-    assert grads["intent"] == pytest.approx(1 - 2 * np.exp(-2 * 0.3) * l_c, rel=1e-4)
-    assert grads["lon"] == pytest.approx(1 - np.exp(0.4) * l_r1, rel=1e-4)
-    assert grads["lat"] == pytest.approx(1 - np.exp(-1.0) * l_r2, rel=1e-4)
+    # d/ds [exp(-2s) L + s] = 1 - 2 exp(-2s) L ; d/ds [exp(-2s) L / 2 + s] = 1 - exp(-2s) L;
+    # the trained variable is theta = s / scale, so d/dtheta = scale * d/ds
+    assert grads["intent"] == pytest.approx(scale * (1 - 2 * np.exp(-2 * 0.3) * l_c), rel=1e-4)
+    assert grads["lon"] == pytest.approx(scale * (1 - np.exp(0.4) * l_r1), rel=1e-4)
+    assert grads["lat"] == pytest.approx(scale * (1 - np.exp(-1.0) * l_r2), rel=1e-4)
     assert layer.trainable_weights and len(layer.trainable_weights) == 3
 
 
+def test_the_scale_lets_adam_reach_the_stationary_point():
+    """Fixed task losses: Adam on the sigmas alone. At eq. 16's stationary point sigma^2 is 2 L
+    (intention) and L (regression). With the literal parameterisation 300 updates at 1e-3 move
+    log sigma by at most 0.3; with scale 20 the sigmas settle within 5 % of the stationary point."""
+    y_true, y_pred = random_batch(n=64, label="stationary")
+    y_pred = dict(y_pred, lon=y_true["lon"] + 0.3, lat=y_true["lat"] + 0.2)   # MSE 0.09 and 0.04
+    reached = {}
+    for scale in (1.0, 20.0):
+        layer = UncertaintyLoss(log_sigma_scale=scale)
+        adam = keras.optimizers.Adam(learning_rate=1e-3)
+        for _ in range(300):
+            with tf.GradientTape() as tape:
+                out = layer(y_true, y_pred)
+            variables = list(layer.theta.values())
+            adam.apply_gradients(zip(tape.gradient(out["loss"], variables), variables))
+        target = {t: float(stationary_sigma2(t, out[f"{t}_loss"])) for t in TASKS}
+        reached[scale] = {t: float(s) ** 2 / target[t] for t, s in layer.sigmas().items()}
+        moved = {t: abs(float(v)) for t, v in layer.log_sigma.items()}
+        if scale == 1.0:
+            assert max(moved.values()) <= 0.3 + 1e-6
+    assert all(abs(r - 1) > 0.25 for r in reached[1.0].values()), reached
+    assert all(abs(r - 1) < 0.05 for r in reached[20.0].values()), reached
+
+
+def test_a_non_positive_scale_is_refused():
+    with pytest.raises(ValueError, match="log_sigma_scale must be positive"):
+        UncertaintyLoss(log_sigma_scale=0.0)
+
+
 def test_loss_layer_config_round_trip():
-    layer = UncertaintyLoss(initial_log_sigma=0.25, name="uncertainty")
+    layer = UncertaintyLoss(initial_log_sigma=0.25, log_sigma_scale=8.0, name="uncertainty")
     revived = keras.saving.deserialize_keras_object(keras.saving.serialize_keras_object(layer))
     assert isinstance(revived, UncertaintyLoss)
     assert revived.get_config() == layer.get_config()
+    assert revived.log_sigma_scale == 8.0
     assert float(revived.sigmas()["lat"]) == pytest.approx(np.exp(0.25))

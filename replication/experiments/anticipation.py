@@ -314,7 +314,7 @@ def anticipation_frames(profile, results_dir: str | Path, data_dir: str | Path,
     lk_keys = set(splits.vehicle_keys(events["recording"], events["carId"])[events["intention"].eq("LK").to_numpy()])
     rows, curve = [], []
     for d in profile.durations:
-        samples = datafiles.load_samples(datafiles.samples_path(data_dir, d))
+        samples = datafiles.load_samples(datafiles.samples_path(data_dir, d, profile.inputs))
         crossing = crossing_times(samples, events, road)
         n_cross = int(sum(np.isfinite(v) for v in crossing.values()))
         keep = np.isin(samples.keys(), list(lk_keys))

@@ -183,13 +183,10 @@ def predict_baselines(samples: dataset.Samples, part: dataset.Partition) -> dict
 
 
 def evaluate_baselines(samples: dataset.Samples, part: dataset.Partition,
-                       timing: tuple[np.ndarray, np.ndarray] | None = None,
                        predictions: dict[str, np.ndarray] | None = None) -> dict:
-    """Metrics of every baseline on ``part.test`` (lead time too when ``timing`` is given).
+    """Metrics of every baseline on ``part.test``.
 
     Args:
-        timing: ``(lc_class, time_to_lce)`` of the test windows
-            (:func:`replication.datafiles.lane_change_timing`).
         predictions: the output of :func:`predict_baselines` (computed if ``None``).
     """
     test = samples.take(part.test)
@@ -199,8 +196,6 @@ def evaluate_baselines(samples: dataset.Samples, part: dataset.Partition,
     out.update({name: metrics.evaluate(y_lon=test.y_lon, lon=pred[f"{name}_lon"]) for name in LONGITUDINAL_BASELINES})
     for name in INTENT_BASELINES:
         out[name] = metrics.evaluate(y_intent=test.y_intent, prob=pred[f"{name}_prob"])
-        if timing is not None:
-            out[name]["intent"]["lead_time"] = metrics.lead_time_metrics(test.y_intent, pred[f"{name}_prob"], *timing)
     out["majority"]["class"] = config.INTENT_CLASSES[int(pred["majority_prob"][0].argmax())]
     return out
 
@@ -241,7 +236,7 @@ def _evaluate_and_write(args: argparse.Namespace) -> None:
                 "split": args.split, "fold": args.fold},
         "data": {"file": Path(samples.path).name, "n_fit": len(part.fit), "n_val": len(part.val),
                  "n_test": len(part.test)},
-        "baselines": evaluate_baselines(samples, part, timing, pred),
+        "baselines": evaluate_baselines(samples, part, pred),
         "environment": versions.environment(),
     }
     io.write_json(RunFiles.of(out).timing, {"wall_s": round(time.perf_counter() - start, 2)})

@@ -92,13 +92,13 @@ def partition(samples: Samples, split: str, fold: int, folds: int, test_fraction
 
 def prepare(data_dir: str | Path, duration: int, profile, split: str, fold: int,
             drop: str | None = None) -> tuple[Samples, Partition]:
-    """Load ``samples_{duration}s.npz`` and partition it as ``profile`` says.
+    """Load ``samples_{duration}s.npz`` (``_causal`` for a profile with causal inputs) and partition it.
 
     The split, the thinning of the training windows and the folds are seeded
     by the duration only, so TMMOE, LSTM, the baselines and the Table 2
     variants of one (D, split, fold) see exactly the same samples.
     """
-    samples = drop_features(load_samples(samples_path(data_dir, duration)), drop)
+    samples = drop_features(load_samples(samples_path(data_dir, duration, profile.inputs)), drop)
     part = partition(samples, split, fold, profile.folds, profile.test_fraction,
                      profile.window_stride, profile.max_samples, seed_label=duration)
     return samples, part

@@ -18,6 +18,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from replication import datafiles
 from replication.errors import InputError
 from replication.experiments import profiles
 from replication.experiments.profiles import Profile
@@ -127,7 +128,8 @@ def make_fragment(p: Profile) -> str:
         if r.name in seen:
             continue
         seen.add(r.name)
-        lines += [f"$(RESULTS_DIR)/runs/{r.name}.json: $(DATA_DIR)/samples_{r.duration}s.npz $(RUN_DEPS)",
+        samples = datafiles.samples_path("$(DATA_DIR)", r.duration, p.inputs).as_posix()
+        lines += [f"$(RESULTS_DIR)/runs/{r.name}.json: {samples} $(RUN_DEPS)",
                   f"\t{r.command()}", ""]
     return "\n".join(lines)
 

@@ -4,15 +4,23 @@
 # figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row.
 # Every default is ?=, so DATA_DIR=..., RESULTS_DIR=... and FIGURES_DIR=... win.
 SURROGATE_DIRS_smoke := data/smoke results/smoke figures/smoke 6
+SURROGATE_DIRS_smoke-causal := data/smoke results/smoke-causal figures/smoke-causal 6
 SURROGATE_DIRS_fast := data results figures 60
+SURROGATE_DIRS_fast-causal := data results/fast-causal figures/fast-causal 60
 SURROGATE_DIRS_control := data results/control figures/control 60
+SURROGATE_DIRS_control-causal := data results/control-causal figures/control-causal 60
 SURROGATE_DIRS_paper := data results/paper figures/paper 60
+SURROGATE_DIRS_paper-causal := data results/paper-causal figures/paper-causal 60
 CITYSIM_DIRS_smoke := data/citysim results/citysim/smoke figures/citysim/smoke 6
+CITYSIM_DIRS_smoke-causal := data/citysim results/citysim/smoke-causal figures/citysim/smoke-causal 6
 CITYSIM_DIRS_fast := data/citysim results/citysim figures/citysim 60
+CITYSIM_DIRS_fast-causal := data/citysim results/citysim/fast-causal figures/citysim/fast-causal 60
 CITYSIM_DIRS_control := data/citysim results/citysim/control figures/citysim/control 60
+CITYSIM_DIRS_control-causal := data/citysim results/citysim/control-causal figures/citysim/control-causal 60
 CITYSIM_DIRS_paper := data/citysim results/citysim/paper figures/citysim/paper 60
-ifeq ($(filter $(PROFILE),smoke fast control paper),)
-$(error unknown PROFILE '$(PROFILE)': use one of smoke, fast, control, paper)
+CITYSIM_DIRS_paper-causal := data/citysim results/citysim/paper-causal figures/citysim/paper-causal 60
+ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal),)
+$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal)
 endif
 PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$(CITYSIM_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))
 DATA_DIR    ?= $(word 1,$(PROFILE_DIRS))

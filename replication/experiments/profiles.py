@@ -79,6 +79,19 @@ class Profile:
         lstm_kwargs: extra keyword arguments for ``build_lstm``.
         threads: TensorFlow intra-/inter-op threads per run (fixed, so that a
             run's numbers do not depend on ``make -j``).
+        inputs: ``"paper"``: the paper's processing (centred smoothing,
+            ``samples_{D}s.npz``); ``"causal"``: the same windows, labels and
+            targets with inputs from the past only (``samples_{D}s_causal.npz``,
+            docs/deviations.md). Every profile has a ``<name>-causal`` twin.
+        log_sigma_scale: eq. 16's ``log sigma`` of each task is trained as
+            ``log_sigma_scale * theta`` (:mod:`replication.models.loss`): Adam
+            then moves it about ``log_sigma_scale`` times the learning rate per
+            update, so that the sigmas reach eq. 16's stationary point
+            (``sigma^2`` = the task's loss, twice it for the intention) within
+            a run of a few hundred updates. The paper states neither the
+            parameterisation nor the initialisation (docs/deviations.md); 1 is
+            the literal reading, under which the fast runs' sigmas only fall
+            from 1 to about 0.5.
         sim_minutes: minutes of the SUMO surrogate that ``make data`` simulates
             for this profile (the paper's FreewayB recording is an hour).
     """
@@ -106,6 +119,8 @@ class Profile:
     bootstrap: int = 1000
     threads: int = 1
     sim_minutes: int = 60
+    log_sigma_scale: float = 100.0
+    inputs: str = "paper"
 
     @property
     def fold_ids(self) -> tuple[int, ...]:
@@ -214,7 +229,18 @@ every path of ``make table1`` and ``make table2``.
     make table1 PROFILE=smoke      # results/smoke/table1.{csv,md}
 """
 
-PROFILES: dict[str, Profile] = {p.name: p for p in (SMOKE, FAST, CONTROL, PAPER)}
+CAUSAL_SUFFIX = "-causal"
+
+
+def causal(profile: Profile) -> Profile:
+    """``profile`` with causal inputs, named ``<name>-causal``: the deployable variant of its Table 1.
+
+    ``make table1 PROFILE=fast-causal``  # results/fast-causal/table1.{csv,md}
+    """
+    return dataclasses.replace(profile, name=profile.name + CAUSAL_SUFFIX, inputs="causal")
+
+
+PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER) for p in (base, causal(base))}
 
 
 def default_dirs(name: str, citysim: bool = False) -> dict[str, Path]:
@@ -233,6 +259,7 @@ def default_dirs(name: str, citysim: bool = False) -> dict[str, Path]:
     """
     get_profile(name)
     sub = Path() if name == FAST.name else Path(name)
+    name = name.removesuffix(CAUSAL_SUFFIX)       # a causal twin reads its base profile's data
     if citysim:
         return {"data": Path("data/citysim"), "results": Path("results/citysim") / sub,
                 "figures": Path("figures/citysim") / sub}

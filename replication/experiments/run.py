@@ -103,6 +103,32 @@ def best_entry(entries: list[dict], min_delta: float = 0.0) -> dict | None:
     return best
 
 
+SIGMA_TOLERANCE = 0.25
+"""How far from eq. 16's stationary point a task's sigma^2 may be at the reported epoch (share of it)."""
+
+
+def sigma_check(entry: dict) -> dict:
+    """Eq. 16's sigmas at one epoch against their stationary point (:func:`~replication.models.loss.stationary_sigma2`).
+
+    Both from the epoch's training means: ``sigma_{task}`` (mean sigma over the epoch's updates) squared,
+    against the stationary ``sigma^2`` of the epoch's mean task loss. Returns, per task, ``sigma2``,
+    ``stationary`` and ``ratio``, and ``within_tolerance``: every ratio within
+    :data:`SIGMA_TOLERANCE` of 1.
+    """
+    from replication.models.heads import TASKS
+    from replication.models.loss import stationary_sigma2
+
+    out: dict = {}
+    for task in TASKS:
+        sigma2 = float(entry[f"sigma_{task}"]) ** 2
+        target = float(stationary_sigma2(task, float(entry[f"{task}_loss"])))
+        out[task] = {"sigma2": metrics.rounded(sigma2), "stationary": metrics.rounded(target),
+                     "ratio": metrics.rounded(sigma2 / target) if target > 0 else None}
+    out["within_tolerance"] = all(out[t]["ratio"] is not None and abs(out[t]["ratio"] - 1) <= SIGMA_TOLERANCE
+                                  for t in TASKS)
+    return out
+
+
 def make_protocol_log(state_dir: Path, x_test, y_test, batch_size: int, patience: int | None,
                       min_delta: float = 0.0, name: str | None = None, epochs: int | None = None):
     """A Keras callback: per-epoch test evaluation, epoch log, early stopping.
@@ -240,7 +266,8 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
         net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
     else:
         net = models.build_lstm(input_shape, **dict(profile.lstm_kwargs))
-    trainer = models.make_trainer(net, learning_rate=profile.learning_rate)
+    trainer = models.make_trainer(net, learning_rate=profile.learning_rate,
+                                  log_sigma_scale=profile.log_sigma_scale)
     trainer(x_fit[:1])  # build it: BackupAndRestore restores into built models only
     # Adam's slots created here, eagerly, not while the first train step is traced
     # (same zeros, same values; saves seconds of tracing per run)
@@ -285,9 +312,9 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
             y_intent=s.y_intent, prob=p["intent"], y_lon=s.y_lon, lon=lon, y_lat=s.y_lat, lat=lat)
 
     prob, lon, lat, test_metrics = predict(x_test, test)
-    *_, val_metrics = predict(x_val, val)
-    lc_class, time_to_lce = datafiles.lane_change_timing(test, datafiles.load_events(args.data_dir))
-    test_metrics["intent"]["lead_time"] = metrics.lead_time_metrics(test.y_intent, prob, lc_class, time_to_lce)
+    val_prob, *_, val_metrics = predict(x_val, val)
+    events = datafiles.load_events(args.data_dir)
+    lc_class, time_to_lce = datafiles.lane_change_timing(test, events)
 
     with io.atomic_path(files.model) as tmp:
         scaled.save(tmp)
@@ -295,6 +322,10 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
                  car_id=test.car_id, t_end=test.t_end, intent_true=test.y_intent, intent_prob=prob,
                  lon_true=test.y_lon, lon_pred=lon, lat_true=test.y_lat, lat_pred=lat,
                  lc_class=lc_class, time_to_lce=time_to_lce,
+                 # the validation part's probabilities: the anticipation table's threshold (anticipation.py)
+                 val_sample_index=val.index, val_recording=val.recording, val_car_id=val.car_id,
+                 val_t_end=val.t_end, val_intent_true=val.y_intent, val_intent_prob=val_prob,
+                 val_lc_class=datafiles.lane_change_timing(val, events)[0],
                  feature_names=samples.feature_names, **norm.as_arrays())
     io.write_json(files.history, history_from_entries(log.entries))
     result = {
@@ -308,7 +339,9 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
                      "best_epoch": None if best is None else best["epoch"] + 1,
                      "stopped": stop_reason(log.stopped_on_plateau, len(log.entries), profile),
                      "updates": len(log.entries) * updates_per_epoch,
-                     "updates_to_best": None if best is None else (best["epoch"] + 1) * updates_per_epoch},
+                     "updates_to_best": None if best is None else (best["epoch"] + 1) * updates_per_epoch,
+                     # eq. 16's sigmas at the reported epoch (the restored one, else the last)
+                     "sigmas": sigma_check(best if weights != "last" else log.entries[-1])},
         "test": test_metrics,
         "validation": val_metrics,
         "environment": versions.environment(),

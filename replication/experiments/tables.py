@@ -304,7 +304,11 @@ def _uncertainty_note(profile: profiles.Profile) -> str:
 def _protocol_note(profile: profiles.Profile) -> str:
     n = len(profile.fold_ids)
     which = f"{n} of {profile.folds} folds" if n < profile.folds else f"{profile.folds} folds"
-    return (f"Test-set metrics on every window of the 20 % test part, {_uncertainty_note(profile)}. "
+    inputs = ("Inputs: the paper's processing (centred smoothing, up to 0.43 s past the window end). "
+              if profile.inputs == "paper" else
+              "Inputs: causal (every input uses only frames up to the window end; the windows, labels and "
+              "targets are the paper's; docs/deviations.md). ")
+    return (inputs + f"Test-set metrics on every window of the 20 % test part, {_uncertainty_note(profile)}. "
             f"{which.capitalize()}: each fold's model fits on {profile.folds - 1}/{profile.folds} of the "
             f"80 % training part and is early-stopped / monitored on the other 1/{profile.folds}. "
             "In parentheses: the paper's Table 1 (random split, 10 folds, CitySim freeway-B). Acc: intention "
@@ -325,6 +329,15 @@ def training_notes(runs: dict[str, dict], specs: list[plan.RunSpec]) -> list[str
               for name, t in stops.items() if t.get("stopped") == "cap"]
     if capped:
         lines.append("Stopped on the epoch cap, not on a plateau: " + ", ".join(capped) + ".")
+    checked = {name: t["sigmas"] for name, t in stops.items() if "sigmas" in t}
+    if checked:
+        off = [f"{name} (" + ", ".join(f"{task} {c[task]['ratio']:.2f}" for task in ("intent", "lon", "lat")) + ")"
+               for name, c in checked.items() if not c["within_tolerance"]]
+        ratios = [c[task]["ratio"] for c in checked.values() for task in ("intent", "lon", "lat")]
+        lines.append(f"Eq. 16's sigmas at the reported epoch: sigma^2 over its stationary value (the task's "
+                     f"training loss, twice it for the intention) {min(ratios):.2f}-{max(ratios):.2f} over "
+                     f"{len(checked)} run(s); " + (f"{len(checked) - len(off)} within 25 %, not: " + ", ".join(off)
+                                                   if off else "all within 25 %") + ".")
     return lines
 
 

@@ -41,6 +41,8 @@ class UncertaintyTrainer(keras.Model):
         predictor: a model mapping ``(batch, T, F)`` to the dict
             ``{"intent", "lon", "lat"}`` (:func:`build_tmmoe`, :func:`build_lstm`).
         initial_log_sigma: initial ``log sigma`` of the three tasks.
+        log_sigma_scale: see :class:`~replication.models.loss.UncertaintyLoss`
+            (1: Adam trains ``log sigma`` itself).
         **kwargs: ``name``, ``trainable``.
 
     Targets for ``fit``/``evaluate`` are a dict ``{"intent": (N,) int labels,
@@ -51,12 +53,13 @@ class UncertaintyTrainer(keras.Model):
     >>> history = trainer.fit(X, {"intent": yi, "lon": ylon, "lat": ylat}, epochs=1)  # doctest: +SKIP
     """
 
-    def __init__(self, predictor, initial_log_sigma: float = 0.0, **kwargs):
+    def __init__(self, predictor, initial_log_sigma: float = 0.0, log_sigma_scale: float = 1.0, **kwargs):
         kwargs.setdefault("name", f"{predictor.name}_trainer")
         super().__init__(**kwargs)
         self.predictor = predictor
         self.initial_log_sigma = float(initial_log_sigma)
-        self.uncertainty = UncertaintyLoss(self.initial_log_sigma, name="uncertainty_loss")
+        self.log_sigma_scale = float(log_sigma_scale)
+        self.uncertainty = UncertaintyLoss(self.initial_log_sigma, self.log_sigma_scale, name="uncertainty_loss")
         self.trackers = {key: keras.metrics.Mean(name=key) for key in LOSS_KEYS + SIGMA_KEYS}
         self.accuracy_tracker = keras.metrics.SparseCategoricalAccuracy(name="intent_accuracy")
 
@@ -101,6 +104,7 @@ class UncertaintyTrainer(keras.Model):
             "trainable": self.trainable,
             "predictor": keras.saving.serialize_keras_object(self.predictor),
             "initial_log_sigma": self.initial_log_sigma,
+            "log_sigma_scale": self.log_sigma_scale,
         }
 
     @classmethod
@@ -110,7 +114,8 @@ class UncertaintyTrainer(keras.Model):
         return cls(**config)
 
 
-def make_trainer(model, learning_rate: float = 1e-3, initial_log_sigma: float = 0.0) -> UncertaintyTrainer:
+def make_trainer(model, learning_rate: float = 1e-3, initial_log_sigma: float = 0.0,
+                 log_sigma_scale: float = 1.0) -> UncertaintyTrainer:
     """Wrap ``model`` in a compiled :class:`UncertaintyTrainer` (Adam, eq. 16).
 
     Args:
@@ -118,10 +123,12 @@ def make_trainer(model, learning_rate: float = 1e-3, initial_log_sigma: float = 
         learning_rate: Adam learning rate. The paper names Adam ("The optimizer
             is Adam") but no rate; 1e-3 is the Keras default (Keras 2.11 too).
         initial_log_sigma: initial ``log sigma`` of the three tasks (0: sigma = 1).
+        log_sigma_scale: ``log sigma`` is trained as ``log_sigma_scale * theta``
+            (:class:`~replication.models.loss.UncertaintyLoss`; 1: the literal reading).
 
     Returns:
         The compiled trainer; ``trainer.fit(X, {"intent", "lon", "lat"})``.
     """
-    trainer = UncertaintyTrainer(model, initial_log_sigma=initial_log_sigma)
+    trainer = UncertaintyTrainer(model, initial_log_sigma=initial_log_sigma, log_sigma_scale=log_sigma_scale)
     trainer.compile(optimizer=keras.optimizers.Adam(learning_rate=learning_rate))
     return trainer

@@ -8,6 +8,7 @@ the paper's Figs. 10 and 11.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -381,11 +382,15 @@ def fig15_gate_weights(result: Path, data_dir: Path):
 
 
 def fig16_sigmas(result: Path):
-    """Beyond the paper: the learned uncertainties sigma_k of eq. 16 per epoch
-    (training: mean over the epoch's steps; validation: end of epoch)."""
+    """Beyond the paper: the learned uncertainties sigma_k of eq. 16 per epoch (training: mean over the
+    epoch's steps; validation: end of epoch), and where eq. 16 would put them: the square root of the
+    stationary sigma^2 of the epoch's training loss (the loss itself for lon and lat, twice it for the
+    intention; :func:`replication.models.loss.stationary_sigma2`), with the reported epoch marked."""
+    from replication.models.loss import stationary_sigma2
+
     h = inputs.read_history(result)
     ep = _epochs(h)
-    fig, axes = style.figure(1, 1, width=5.2, height=3.2)
+    fig, axes = style.figure(1, 1, width=5.6, height=3.4)
     ax = axes[0][0]
     for task, colour in zip(TASKS, ("#4c72b0", "#dd8452", "#55a868")):
         key = f"sigma_{task}"
@@ -393,12 +398,18 @@ def fig16_sigmas(result: Path):
             raise InputError(f"history has no '{key}'", path=inputs.run_files(result).history, column=key,
                              hint="rerun the run with the current `tmmoe run`")
         ax.plot(ep, _series(h, key), "-o", ms=3, color=colour, label=f"{style.TASK_LABELS[task]}, training")
-        if f"val_{key}" in h:
-            ax.plot(ep, _series(h, f"val_{key}"), "--", color=colour, label=f"{style.TASK_LABELS[task]}, end of epoch")
+        if f"{task}_loss" in h:
+            stationary = np.sqrt([stationary_sigma2(task, v) for v in _series(h, f"{task}_loss")])
+            ax.plot(ep, stationary, ":", lw=1.6, color=colour,
+                    label=f"{style.TASK_LABELS[task]}, eq. 16 stationary point")
+    best = (json.loads(Path(result).read_text()).get("training") or {}).get("best_epoch")
+    if best is not None:
+        ax.axvline(best, color="0.5", lw=0.8, ls="--", label=f"reported epoch ({best})")
+    ax.set_yscale("log")
     ax.set_xlabel("epoch")
     ax.set_ylabel("sigma (eq. 16)")
     ax.xaxis.get_major_locator().set_params(integer=True)
-    ax.legend(loc="best")
+    ax.legend(loc="best", fontsize=6)
     ax.set_title(f"task uncertainties, TMMOE {inputs.FIGURE_DURATION} s ({Path(result).stem})", loc="left")
     fig.tight_layout()
     return fig

@@ -12,6 +12,12 @@ vehicle selection (:mod:`.events`), neighbours and features
 report (:mod:`.data_report`). Outputs in ``DATA_DIR``: ``events.csv``,
 ``samples_{D}s.npz``, ``data_report.{md,json}`` and what the data figures draw
 (``road.json``, ``figure_vehicles.npz``, :mod:`.figure_data`), all written atomically.
+
+From the same read, ``samples_{D}s_causal.npz`` holds the same windows, labels
+and targets with inputs that use only frames up to each step (the trailing
+smoothing and backward differences of :func:`.roadframe.causal_road_frame`,
+the neighbours and features recomputed from them): the causal inputs of
+docs/deviations.md, used by the ``*-causal`` profiles.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from replication import config, io
+from replication import config, datafiles, io
 from replication.data import citysim, lane_markings
 from replication.errors import InputError
 from replication.processing import (
@@ -74,6 +80,7 @@ class ChainResult:
     feature_names: list[str]
     feature_groups: list[str]
     samples: dict = field(default_factory=dict)   # D -> arrays of one sample file
+    causal_samples: dict = field(default_factory=dict)   # D -> the same windows with causal inputs
     timings: dict[str, float] = field(default_factory=dict)
     skipped: dict = field(default_factory=dict)   # valid but unusable vehicles, by reason (report)
 
@@ -82,7 +89,7 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
               stride: int = DEFAULT_STRIDE, lcd_stride: int | None = DEFAULT_LCD_STRIDE,
               lcd_rule: str = "literature",
               lane_keepers: int = config.PAPER_NUMBERS["lane_keepers_sampled"], progress: bool = False,
-              markings_path: str = "lane_markings.csv") -> ChainResult:
+              markings_path: str = "lane_markings.csv", causal: bool = True) -> ChainResult:
     """The whole chain in memory (no files).
 
     Args:
@@ -92,6 +99,7 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
         lcd_stride: steps between window ends inside the LCD stage (``None``: ``stride`` grid only).
         lcd_rule: ``"literature"`` or ``"paper"``. lane_keepers: LK vehicles drawn.
         progress: show tqdm bars.
+        causal: also build the causal inputs' samples (``ChainResult.causal_samples``).
     """
     timings: dict[str, float] = {}
     # lane reconstruction validates the markings against the traffic: it runs
@@ -99,7 +107,7 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
     t0 = time.perf_counter()
     road = lane_reconstruction.reconstruct_lanes(markings, tracks, source=markings_path)
     timings["lanes"] = time.perf_counter() - t0
-    bar = tqdm(total=5 + len(durations), desc="processing", unit="step", disable=not progress)
+    bar = tqdm(total=5 + len(durations) + int(causal), desc="processing", unit="step", disable=not progress)
 
     def tick(name, start):
         timings[name] = time.perf_counter() - start
@@ -127,6 +135,11 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
         names, groups = ft.feature_names()
         rows = steps.iloc[targets].reset_index(drop=True)
         t0 = tick("features", t0)
+        if causal:
+            # the same rows from the past only: neighbours and features again, targets unchanged
+            past = roadframe.causal_road_frame(steps, tracks, road)
+            causal_feats = ft.build_features(past, targets, neighbours.find_neighbours(past, targets))
+            t0 = tick("causal inputs", t0)
         # Valid tracks that cannot be used are skipped, not fatal; the report counts them.
         skipped = {
             "too_short_to_smooth": int(tracks.groupby(["recording", "car_id"]).ngroups - n_smoothed),
@@ -140,6 +153,9 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
         for d in durations:
             arrays = samples.build_samples(rows, feats, events, int(d), stride, lcd_stride)
             result.samples[int(d)] = arrays
+            if causal:
+                result.causal_samples[int(d)] = samples.build_samples(rows, causal_feats, events, int(d), stride,
+                                                                      lcd_stride)
             used = set(zip(arrays["recording"].tolist(), arrays["car_id"].tolist()))
             skipped["no_window"][str(int(d))] = int(sum(
                 (r, c) not in used for r, c in zip(events["recording"].tolist(), events["carId"].tolist())))
@@ -173,7 +189,8 @@ def command(args) -> int:
     source, data_dir = Path(args.source), Path(args.data_dir)
     io.check_output_dir(data_dir, "--data-dir")
     io.check_output_files([data_dir / "events.csv", data_dir / "data_report.md", data_dir / "data_report.json",
-                           *[data_dir / f"samples_{d}s.npz" for d in args.durations]])
+                           *[datafiles.samples_path(data_dir, d, inputs) for d in args.durations
+                             for inputs in datafiles.INPUTS]])
     wall = time.perf_counter()
     t0 = time.perf_counter()
     paths = citysim.find_trajectory_files(source)
@@ -191,15 +208,19 @@ def command(args) -> int:
                        markings_path=str(source / "lane_markings.csv"))
     result.skipped["implausible"] = len(plaus.dropped)
     for d, arrays in result.samples.items():
-        samples.check_finite(data_dir / f"samples_{d}s.npz", arrays, result.feature_names)
+        samples.check_finite(datafiles.samples_path(data_dir, d), arrays, result.feature_names)
+        samples.check_finite(datafiles.samples_path(data_dir, d, "causal"), result.causal_samples[d],
+                             result.feature_names)
     t0 = time.perf_counter()
     reading.save_cache()
     figure_data.write_figure_data(data_dir, tracks, markings, result.road, result.events, result.steps)
     io.write_csv(data_dir / "events.csv", result.events)
     counts = {}
     for d, arrays in result.samples.items():
-        path = samples.write_samples(data_dir / f"samples_{d}s.npz", arrays, result.feature_names,
+        path = samples.write_samples(datafiles.samples_path(data_dir, d), arrays, result.feature_names,
                                      result.feature_groups)
+        samples.write_samples(datafiles.samples_path(data_dir, d, "causal"), result.causal_samples[d],
+                              result.feature_names, result.feature_groups)
         y = arrays["y_intent"]
         counts[d] = {"N": int(len(y)), **{c: int((y == i).sum()) for c, i in config.INTENT_INDEX.items()},
                      "bytes": path.stat().st_size}

@@ -16,6 +16,11 @@ For each 10 Hz step of a car on carriageway ``c`` (see :mod:`.lane_reconstructio
   ``v_y``, including the drift of the lines across the image);
 * ``d_bb1 ... d_bb4``: ``d`` of the bounding-box corners (1 front-right,
   2 rear-right, 3 rear-left, 4 front-left); ``length``, ``width`` (m) of the box.
+
+:func:`causal_road_frame` gives the same columns for the same steps from the
+trailing smoothing (:func:`.smoothing.causal_positions`) with backward
+differences, so that a step's values use no frame after it (the causal inputs,
+docs/deviations.md).
 """
 
 from __future__ import annotations
@@ -25,7 +30,9 @@ import pandas as pd
 
 from replication import config
 from replication.processing.lane_reconstruction import Road
-from replication.processing.smoothing import _car_codes, derivative
+from replication.processing.smoothing import (
+    POSITION_COLUMNS, _car_codes, backward_derivative, causal_positions, derivative,
+)
 
 
 def assign_carriageways(steps: pd.DataFrame, road: Road) -> np.ndarray:
@@ -100,3 +107,75 @@ def to_road_frame(steps: pd.DataFrame, road: Road) -> pd.DataFrame:
     steps["length"] = np.hypot(steps["head_x"] - steps["tail_x"], steps["head_y"] - steps["tail_y"])
     steps["width"] = np.hypot(steps["bb1_x"] - steps["bb4_x"], steps["bb1_y"] - steps["bb4_y"])
     return steps
+
+
+def causal_road_frame(steps: pd.DataFrame, tracks: pd.DataFrame, road: Road) -> pd.DataFrame:
+    """The road-frame steps of :func:`to_road_frame` recomputed from the past only.
+
+    Each step at frame ``f`` takes the trailing smoothing (:func:`.smoothing.causal_positions`) at
+    frames ``f``, ``f - 3`` and ``f - 6`` (one and two 10 Hz steps back; they exist, since the
+    centred smoothing kept ``f`` only with 7 frames of its car before it):
+    positions and ``d``/``lane``/box columns at ``f``, velocities ``(s_f - s_{f-3}) / 0.1 s`` and
+    accelerations ``(s_f - 2 s_{f-3} + s_{f-6}) / 0.1^2 s^2`` (lat likewise). The carriageway of a
+    car, its lanes and their width are the ones :func:`to_road_frame` found.
+
+    Args:
+        steps: output of :func:`to_road_frame`.
+        tracks: the reader output ``steps`` was smoothed from.
+        road: reconstructed lanes.
+
+    Returns:
+        A copy of ``steps`` (same rows, same order) whose position, road-frame and kinematic columns
+        use no frame after each row's own.
+    """
+    tracks = tracks.reset_index(drop=True)
+    key = ["recording", "car_id", "frame"] if "recording" in tracks.columns else ["car_id", "frame"]
+    index = pd.MultiIndex.from_frame(tracks[key])
+    rows = index.get_indexer(pd.MultiIndex.from_frame(steps[key]))
+    frame = tracks["frame"].to_numpy(np.int64)
+    car = _car_codes(tracks)
+    back = {k: rows - k * config.DOWNSAMPLE for k in (1, 2)}
+    for k, b in back.items():
+        if (rows < 0).any() or (b < 0).any() or (car[b] != car[rows]).any() or \
+                (frame[b] != frame[rows] - k * config.DOWNSAMPLE).any():
+            raise ValueError("a step has no frames of its car 0.1 and 0.2 s before it")
+    dt = config.DOWNSAMPLE / config.FPS
+    # the trailing smoothing at the three frames each step needs, in one pass
+    needed, where = np.unique(np.concatenate([rows, back[1], back[2]]), return_inverse=True)
+    past = causal_positions(tracks, at=needed)
+    n = len(steps)
+    rows, back = where[:n], {1: where[n:2 * n], 2: where[2 * n:]}
+    out = steps.copy()
+    for col in POSITION_COLUMNS:
+        out[col] = past[col].to_numpy()[rows]
+    s0, s1, s2, l0, l1, l2 = (np.zeros(n) for _ in range(6))
+    cols = {k: np.zeros(n) for k in ("d", "d_bb1", "d_bb2", "d_bb3", "d_bb4", "v_img_right")}
+    x, y = past["x"].to_numpy(float), past["y"].to_numpy(float)
+    for name in road.names:
+        c = road.carriageways[name]
+        m = (out["direction"] == name).to_numpy()
+        if not m.any():
+            continue
+        r0, r1, r2 = rows[m], back[1][m], back[2][m]
+        half = 0.5 * c.n_lanes * c.lane_width
+        s0[m], s1[m], s2[m] = (c.longitudinal(x[r], y[r]) for r in (r0, r1, r2))
+        l0[m], l1[m], l2[m] = (c.lateral_from_edge(x[r], y[r]) - half for r in (r0, r1, r2))
+        cols["d"][m] = l0[m] + half
+        for i in range(1, 5):
+            cols[f"d_bb{i}"][m] = c.lateral_from_edge(out[f"bb{i}_x"].to_numpy(float)[m],
+                                                     out[f"bb{i}_y"].to_numpy(float)[m])
+        axis = int(np.argmax(np.abs(c.left)))
+        coord = x if axis == 0 else y
+        cols["v_img_right"][m] = -np.sign(c.left[axis]) * backward_derivative(coord[r0], coord[r1], dt)
+    for k, v in cols.items():
+        out[k] = v
+    out["s"], out["lat"] = s0, l0
+    out["lane"] = np.floor(out["d"].to_numpy() / out["lane_width"].to_numpy()).astype(np.int64)
+    out["v_lon"] = backward_derivative(s0, s1, dt)
+    out["v_lat"] = backward_derivative(l0, l1, dt)
+    out["a_lon"] = backward_derivative(out["v_lon"].to_numpy(), backward_derivative(s1, s2, dt), dt)
+    out["a_lat"] = backward_derivative(out["v_lat"].to_numpy(), backward_derivative(l1, l2, dt), dt)
+    out["speed"] = np.hypot(out["v_lon"].to_numpy(), out["v_lat"].to_numpy())
+    out["length"] = np.hypot(out["head_x"] - out["tail_x"], out["head_y"] - out["tail_y"])
+    out["width"] = np.hypot(out["bb1_x"] - out["bb4_x"], out["bb1_y"] - out["bb4_y"])
+    return out

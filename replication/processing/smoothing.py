@@ -12,6 +12,13 @@ whose window would cross a gap in its frame numbers, are dropped. The kept
 frames are those with ``frame % 3 == 0``, so that all vehicles of a recording
 share the same 10 Hz clock (needed for neighbours at each step). A car whose
 frames have gaps keeps its longest contiguous 10 Hz piece.
+
+Causal inputs (not in the paper; docs/deviations.md): the centred window uses
+7 frames (0.23 s) after each step. :func:`causal_positions` is the deployable
+counterpart: at every frame, the end point of the least-squares line through
+the car's last ``window`` frames (fewer at the start of a contiguous run), so
+it uses no frame after its own and has no lag on a constant-speed track (a
+trailing mean would trail a car at 30 m/s by 7 m).
 """
 
 from __future__ import annotations
@@ -77,6 +84,61 @@ def smooth_and_downsample(tracks: pd.DataFrame, window: int = config.SMOOTH_WIND
     smoothed = pd.DataFrame(out)
     smoothed["t"] = smoothed["frame"].to_numpy(float) / config.FPS
     return _longest_piece(smoothed, step, counts)
+
+
+def end_point_weights(n: int) -> np.ndarray:
+    """Weights ``w`` (n,) with ``w @ p`` the value at the last of ``n`` equally spaced samples ``p`` of
+    the least-squares line through them (``[1.0]`` for one sample); they sum to 1 and reproduce any line."""
+    if n < 1:
+        raise ValueError("at least one sample")
+    if n == 1:
+        return np.ones(1)
+    k = np.arange(n, dtype=float)
+    centre = (n - 1) / 2.0
+    return 1.0 / n + (k - centre) * (n - 1 - centre) / np.sum((k - centre) ** 2)
+
+
+def causal_positions(tracks: pd.DataFrame, window: int = config.SMOOTH_WINDOW_FRAMES,
+                     at: np.ndarray | None = None) -> pd.DataFrame:
+    """Trailing (causal) smoothing of every position column (module docstring).
+
+    Args:
+        tracks: reader output, sorted by ``recording, car_id, frame`` (30 Hz).
+        window: frames of the trailing least-squares line (default the paper's 15, 0.5 s).
+        at: row positions of ``tracks`` to smooth (``None``: every row).
+
+    Returns:
+        DataFrame with ``recording, car_id, frame`` and :data:`POSITION_COLUMNS`, one row per row of
+        ``tracks`` (or of ``at``) in the same order: the value at a frame uses that frame and the
+        ones before it in the same contiguous run of frames of its car, never a later one.
+    """
+    if window < 1:
+        raise ValueError("the trailing window needs at least one frame")
+    tracks = tracks.reset_index(drop=True)
+    car = _car_codes(tracks)
+    fr = tracks["frame"].to_numpy(np.int64)
+    n = len(tracks)
+    new_run = np.ones(n, bool)
+    new_run[1:] = (car[1:] != car[:-1]) | (fr[1:] - fr[:-1] != 1)
+    run_start = np.maximum.accumulate(np.where(new_run, np.arange(n), 0))
+    at = np.arange(n) if at is None else np.asarray(at, np.int64)
+    size = np.minimum(at - run_start[at] + 1, window)      # frames available, at most ``window``
+    out = {c: tracks[c].to_numpy()[at] for c in ("recording", "car_id", "frame") if c in tracks}
+    for col in POSITION_COLUMNS:
+        values = tracks[col].to_numpy(float)
+        smoothed = np.empty(len(at))
+        for m in np.unique(size):
+            sel = np.flatnonzero(size == m)
+            # Shape: (rows, m): the m frames ending at each row, all in that row's own run
+            past = at[sel][:, None] + np.arange(-m + 1, 1)[None, :]
+            smoothed[sel] = values[past] @ end_point_weights(int(m))
+        out[col] = smoothed
+    return pd.DataFrame(out)
+
+
+def backward_derivative(values: np.ndarray, back: np.ndarray, dt: float) -> np.ndarray:
+    """``(v - v_back) / dt``: the causal counterpart of :func:`derivative` (``back`` one step earlier)."""
+    return (np.asarray(values, float) - np.asarray(back, float)) / dt
 
 
 def _longest_piece(steps: pd.DataFrame, step: int, counts: dict | None = None) -> pd.DataFrame:
