@@ -9,11 +9,11 @@ Subpackages:
 
 After ``import replication``, ``keras.saving.load_model`` reads the package's
 saved models (the custom layers are registered when Keras is first imported,
-see :mod:`replication.registration`); ``replication.load_run(path)`` loads a
-run for prediction in physical units (:mod:`replication.predict`).
+see :mod:`replication.serving.registration`); ``replication.load_run(path)`` loads a
+run for prediction in physical units (:mod:`replication.serving.predict`).
 """
 
-from replication import registration as _registration
+from replication.serving import registration as _registration
 
 __version__ = "0.1.0"
 
@@ -22,7 +22,7 @@ _registration.install()
 
 def __getattr__(name):
     if name == "load_run":
-        from replication.predict import load_run
+        from replication.serving.predict import load_run
 
         return load_run
     raise AttributeError(f"module 'replication' has no attribute {name!r}")

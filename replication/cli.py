@@ -25,12 +25,12 @@ import os
 import sys
 from typing import Callable, NamedTuple
 
-from replication import predict
+from replication.serving import predict
 from replication.tools import bench, fresh_clone, readme
 from replication.data import lane_markings, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, control, diagnosis, engine, run, status, tables, verify
-from replication.plots import make_figures
+from replication.experiments import baselines, diagnosis, engine, run, status, tables, verify
+from replication.plots import convergence, make_figures
 from replication.processing import pipeline
 
 
@@ -60,7 +60,7 @@ COMMANDS: dict[str, Command] = {
                        "draw the paper's figures from saved data and results"),
     "bench": Command(bench.configure_parser, bench.command,
                      "training throughput, inference latency and processing wall time"),
-    "control": Command(control.configure_parser, control.command,
+    "control": Command(convergence.configure_parser, convergence.command,
                        "compare the fast run with its 3x-longer control (make control)"),
     "diagnose": Command(diagnosis.configure_parser, diagnosis.command,
                         "why ridge beats the deep models longitudinally: the experiments of docs/diagnosis.md"),
@@ -176,7 +176,7 @@ def _dispatch(args) -> tuple[int, str | None]:
     the one line to print."""
     try:
         if args.command in USES_TENSORFLOW:
-            from replication.registration import import_tensorflow_quietly
+            from replication.serving.registration import import_tensorflow_quietly
             import_tensorflow_quietly()
         return int(args._run(args) or 0), None
     except InputError as exc:

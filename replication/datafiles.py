@@ -29,7 +29,6 @@ import pandas as pd
 
 from replication import config, io
 from replication.errors import InputError
-from replication.experiments import splits
 
 EVENT_COLUMNS = ("recording", "carId", "direction", "intention", "from_lane", "to_lane",
                  "lcd_start_s", "lce_start_s", "lce_end_s")
@@ -38,6 +37,12 @@ EVENTS_FILE = "events.csv"
 
 ARRAYS = ("X", "y_intent", "y_lon", "y_lat", "recording", "car_id", "t_end",
           "feature_names", "feature_groups")
+
+
+def vehicle_keys(recording: np.ndarray, car_id: np.ndarray) -> np.ndarray:
+    """One string key ``"recording/car_id"`` per sample, shape (N,)."""
+    return np.char.add(np.char.add(np.asarray(recording).astype(str), "/"),
+                       np.asarray(car_id).astype(np.int64).astype(str))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +70,7 @@ class Samples:
         return dataclasses.replace(self, **{k: getattr(self, k)[idx] for k in per_sample})
 
     def keys(self) -> np.ndarray:
-        return splits.vehicle_keys(self.recording, self.car_id)
+        return vehicle_keys(self.recording, self.car_id)
 
 
 INPUTS: tuple[str, ...] = ("paper", "causal")
@@ -149,7 +154,7 @@ def lane_change_timing(samples: Samples, events: pd.DataFrame) -> tuple[np.ndarr
         ``(lc_class, time_to_lce)``: (N,) int64 1 LCL / 2 LCR (0 for lane
         keepers) and (N,) float64 ``lce_start_s - t_end`` (NaN for lane keepers).
     """
-    ev = events.assign(key=splits.vehicle_keys(events["recording"], events["carId"])).set_index("key")
+    ev = events.assign(key=vehicle_keys(events["recording"], events["carId"])).set_index("key")
     keys = samples.keys()
     unknown = ~np.isin(keys, ev.index)
     if unknown.any():

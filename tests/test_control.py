@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from replication.experiments import control, profiles, run
+from replication.plots import convergence
 
 
 def _write_run(results_dir: Path, profile: profiles.Profile, val: dict, test: dict | None, stopped: str,
@@ -52,7 +53,7 @@ def test_control_report_names_the_best_epoch_and_per_task_losses(tmp_path):
     assert "at its last epoch the control's test score is 1.0000 against the `fast` run's 0.2500" in md
     assert np.isnan(curves["fast"]["test_tasks"]["lon"]).all()
     assert "this `fast` run trained 3, so the control trains" in md  # the toy fast run is not the measured one
-    fig = control.figure(curves)
+    fig = convergence.figure(curves)
     assert len(fig.axes) == len(control.TASKS)
 
 

@@ -24,7 +24,7 @@ import pytest
 
 from protocol_fixtures import make_data_dir
 from replication.experiments.plan import RunFiles
-from replication import predict
+from replication.serving import predict
 from replication.tools import check_install
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -22,7 +22,8 @@ import replication
 from layer_testing import assert_round_trip, run_layer_test
 from protocol_fixtures import make_data_dir
 from replication.experiments.plan import RunFiles
-from replication import cli, config, predict
+from replication import cli, config
+from replication.serving import predict
 from replication.errors import InputError
 from replication.experiments.normalise import Standardiser
 from replication.models import ScaledPredictor, Standardise, Unstandardise, build_lstm, build_tmmoe, scaled_predictor

@@ -270,8 +270,9 @@ def _saved_validation(a: dict, prob_key: str) -> Windows | None:
 def _model_validation(spec, results_dir: Path, samples: datafiles.Samples, events: pd.DataFrame,
                       profile) -> Windows:
     """The model run's probabilities on its validation part, from its saved model (raw windows in)."""
-    from replication import predict, serving
+    from replication import serving
     from replication.experiments import dataset, verify
+    from replication.serving import predict
 
     verify.verify_run(spec.path(results_dir), model=True)
     part = dataset.partition(samples, spec.split, spec.fold, profile.folds, profile.test_fraction,

@@ -6,14 +6,14 @@ under-trained one. The ``control`` profile trains one ``fast`` configuration
 three times ``fast``'s epoch cap without early stopping. This command sets
 the two runs side by side: the per-epoch validation and test task losses
 (standardised units, the early-stopping score of ``fast``), the test metrics
-of the weights each reports, and a figure of both learning curves.
+of the weights each reports; :mod:`replication.plots.convergence` draws both
+learning curves and is the command.
 
     make table1 && make control      # results/control/convergence.md, figures/control/convergence.png
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -113,57 +113,3 @@ def report(fast_dir: Path, control_dir: Path) -> tuple[str, dict]:
               + f"; at its last epoch the control's test score is {reported['control']:.4f} against the `fast` "
               f"run's {reported['fast']:.4f}. Figure: `figures/control/convergence.png`.", ""]
     return "\n".join(lines), curves
-
-
-def figure(curves: dict):
-    """Per-task learning curves of both runs: validation (solid) and test (dashed, where logged per epoch)."""
-    from replication.plots import style
-
-    fig, axes = style.figure(1, len(TASKS), width=4.0 * len(TASKS), height=3.4)
-    for ax, task, letter in zip(axes[0], TASKS, "abc"):
-        for name, colour in (("control", "#8c8c8c"), ("fast", "#c44e52")):
-            for key, line in (("val_tasks", "-"), ("test_tasks", "--")):
-                y = curves[name][key][task]
-                if np.isnan(y).all():
-                    continue
-                ax.plot(np.arange(1, len(y) + 1), y, line, color=colour,
-                        label=f"{name}, {'validation' if key == 'val_tasks' else 'test'} ({len(y)} epochs)")
-        ax.set_xlabel("epoch")
-        ax.set_ylabel(f"{task} loss (standardised)")
-        ax.set_yscale("log")
-        style.panel_label(ax, letter, task)
-    axes[0][0].legend(loc="upper right", fontsize=7)
-    fig.suptitle(f"under-training control: {control_spec().name}, fast vs {profiles.CONTROL.epochs} epochs",
-                 fontsize=9)
-    fig.tight_layout()
-    return fig
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--citysim", action="store_true",
-                        help="the runs on real CitySim data (their default directories)")
-    parser.add_argument("--fast-results", type=Path, default=None,
-                        help="results of the fast profile (default: its directory, RESULTS_DIR if set)")
-    parser.add_argument("--control-results", type=Path, default=None,
-                        help="results of the control profile (default: its directory)")
-    parser.add_argument("--figures-dir", type=Path, default=None, help="default: the control profile's")
-
-
-def command(args: argparse.Namespace) -> int:
-    from replication.plots import style
-
-    def default(kind: str, profile: profiles.Profile) -> Path:
-        if args.citysim:
-            return config.ROOT / profiles.default_dirs(profile.name, citysim=True)[kind]
-        return profiles.default_dir(kind, profile.name) if profile is profiles.FAST else \
-            config.ROOT / profiles.default_dirs(profile.name)[kind]
-
-    args.fast_results = args.fast_results or default("results", profiles.FAST)
-    args.control_results = args.control_results or default("results", profiles.CONTROL)
-    args.figures_dir = args.figures_dir or default("figures", profiles.CONTROL)
-    md, curves = report(args.fast_results, args.control_results)
-    out = io.write_text(args.control_results / "convergence.md", md)
-    paths = style.save(figure(curves), args.figures_dir, "convergence")
-    print(md)
-    print(f"control: wrote {out} and {paths[0]}")
-    return 0

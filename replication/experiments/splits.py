@@ -21,13 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from replication import config
+from replication.datafiles import vehicle_keys  # noqa: F401  (the key every split groups by)
 from replication.errors import InputError
-
-
-def vehicle_keys(recording: np.ndarray, car_id: np.ndarray) -> np.ndarray:
-    """One string key ``"recording/car_id"`` per sample, shape (N,)."""
-    return np.char.add(np.char.add(np.asarray(recording).astype(str), "/"),
-                       np.asarray(car_id).astype(np.int64).astype(str))
 
 
 def train_test_split(n: int, kind: str, keys: np.ndarray | None = None,

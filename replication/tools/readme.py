@@ -44,8 +44,10 @@ RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/readme.py", ":(exclude)replication/bench.py",
                ":(exclude)replication/check_install.py", ":(exclude)replication/fresh_clone.py",
                ":(exclude)replication/notebook.py", ":(exclude)replication/versions.py",
-               ":(exclude)replication/cli.py", ":(exclude)replication/predict.py",
-               ":(exclude)replication/serving.py", ":(exclude)replication/registration.py",
+               ":(exclude)replication/cli.py", ":(exclude)replication/serving",
+               # serving's modules before they moved to replication/serving/
+               ":(exclude)replication/predict.py", ":(exclude)replication/serving.py",
+               ":(exclude)replication/registration.py",
                ":(exclude)replication/experiments/engine.py", ":(exclude)replication/experiments/status.py")
 """Git pathspec of the code whose change changes a result: data, processing, models, the protocol,
 the package's dependencies; not the figures, the tooling, serving or scheduling."""

@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication import config, io
+from replication import config, datafiles, io
 from replication.errors import InputError
 
 PROBABILITY_COLUMNS: tuple[str, ...] = tuple(f"p_{c}" for c in config.INTENT_CLASSES)
@@ -115,9 +115,8 @@ class Run:
 
     def predict_samples(self, path: str | Path) -> pd.DataFrame:
         """One row per window of a samples file (``samples_{D}s.npz``); columns :data:`COLUMNS`."""
-        from replication.experiments import dataset
 
-        samples = dataset.load_samples(path)
+        samples = datafiles.load_samples(path)
         return self._frame(samples, self._windows(samples))
 
     def predict_source(self, source: str | Path) -> pd.DataFrame:
@@ -126,7 +125,6 @@ class Run:
         The trajectories go through ``tmmoe data`` (default settings, the
         run's D only) in a temporary directory; its data report goes to stderr.
         """
-        from replication.experiments import dataset
         from replication.processing import pipeline
 
         parser = argparse.ArgumentParser()
@@ -136,7 +134,7 @@ class Run:
                                       "--durations", str(self.duration)])
             with contextlib.redirect_stdout(sys.stderr):
                 pipeline.command(args)
-            samples = dataset.load_samples(dataset.samples_path(tmp, self.duration, self.inputs))
+            samples = datafiles.load_samples(datafiles.samples_path(tmp, self.duration, self.inputs))
             return self._frame(samples, self._windows(samples, source=Path(source)))
 
     def _windows(self, samples, source: Path | None = None) -> np.ndarray:
