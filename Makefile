@@ -42,6 +42,12 @@ STAMP       := $(VENV)/.installed
 
 PROFILE     ?= fast
 CITYSIM_DIR ?=
+# another dataset through the same chain: make data SOURCE_FORMAT=highd|ngsim SOURCE_DIR=dir
+# (replication/data/sources.py; its own data/, results/ and figures/ directories)
+SOURCE_FORMAT ?= auto
+ifeq ($(origin SOURCE_DIR),command line)
+CITYSIM_DIR := $(SOURCE_DIR)
+endif
 # DATA_DIR, RESULTS_DIR, FIGURES_DIR and SIM_MINUTES of PROFILE (real data get
 # their own outputs, never mixed with the surrogate's): decided by the profile,
 # in replication/experiments/profiles.py, which generates this fragment
@@ -95,8 +101,9 @@ SAMPLES     := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s.npz)
 SAMPLES_CAUSAL := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s_causal.npz)
 PROFILE_SAMPLES := $(if $(filter %-causal,$(PROFILE)),$(SAMPLES_CAUSAL),$(SAMPLES))
 DATA_SIG    := $(DATA_DIR)/.source
-DATA_CODE   := $(wildcard replication/processing/*.py) replication/data/citysim.py replication/data/lane_markings.py
-SIGNATURE    = printf 'source %s\nsettings %s\n' "$$(cd -- '$(SOURCE_DIR)' 2>/dev/null && pwd -P || echo '$(SOURCE_DIR) (absent)')" '$(DATA_ARGS)'; \
+DATA_CODE   := $(wildcard replication/processing/*.py) replication/data/citysim.py replication/data/lane_markings.py \
+               replication/data/sources.py replication/data/highd.py replication/data/ngsim.py
+SIGNATURE    = printf 'source %s\nsettings %s\n' "$$(cd -- '$(SOURCE_DIR)' 2>/dev/null && pwd -P || echo '$(SOURCE_DIR) (absent)')" '--format $(SOURCE_FORMAT) $(DATA_ARGS)'; \
                (cd -- '$(SOURCE_DIR)' 2>/dev/null && find -L . -maxdepth 1 -name '*.csv' -printf 'file %P %s %T@\n' | LC_ALL=C sort); \
                for f in $(notdir $(SAMPLES) $(SAMPLES_CAUSAL)) events.csv data_report.json; do \
                  test -f '$(DATA_DIR)'/"$$f" || echo "missing $$f"; done
@@ -123,7 +130,7 @@ $(DATA_SIG): FORCE
 	  elif [ "$$sig" != "$$(cat '$@' 2>/dev/null)" ]; then printf '%s\n' "$$sig" > '$@'; fi; fi
 
 $(DATA_DIR)/.done: $(SOURCE_DEP) $(DATA_SIG) $(STAMP) $(DATA_CODE)
-	$(TMMOE) data --source '$(SOURCE_DIR)' --data-dir '$(DATA_DIR)' $(DATA_ARGS)
+	$(TMMOE) data --source '$(SOURCE_DIR)' --data-dir '$(DATA_DIR)' --format $(SOURCE_FORMAT) $(DATA_ARGS)
 	@sig="$$($(SIGNATURE))"; printf '%s\n' "$$sig" > '$(DATA_SIG)'
 	touch $@
 

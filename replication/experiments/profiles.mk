@@ -1,7 +1,8 @@
 # Generated from replication/experiments/profiles.py by
 #   python -m replication.experiments.profiles > replication/experiments/profiles.mk
 # (tests/test_protocol.py checks that it is current). Per profile: data, results and
-# figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row.
+# figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row, or
+# the HIGHD_/NGSIM_ row with SOURCE_FORMAT=highd|ngsim.
 # Every default is ?=, so DATA_DIR=..., RESULTS_DIR=... and FIGURES_DIR=... win.
 SURROGATE_DIRS_smoke := data/smoke results/smoke figures/smoke 6
 SURROGATE_DIRS_smoke-causal := data/smoke results/smoke-causal figures/smoke-causal 6
@@ -19,10 +20,27 @@ CITYSIM_DIRS_control := data/citysim results/citysim/control figures/citysim/con
 CITYSIM_DIRS_control-causal := data/citysim results/citysim/control-causal figures/citysim/control-causal 60
 CITYSIM_DIRS_paper := data/citysim results/citysim/paper figures/citysim/paper 60
 CITYSIM_DIRS_paper-causal := data/citysim results/citysim/paper-causal figures/citysim/paper-causal 60
+HIGHD_DIRS_smoke := data/highd results/highd/smoke figures/highd/smoke 6
+HIGHD_DIRS_smoke-causal := data/highd results/highd/smoke-causal figures/highd/smoke-causal 6
+HIGHD_DIRS_fast := data/highd results/highd figures/highd 60
+HIGHD_DIRS_fast-causal := data/highd results/highd/fast-causal figures/highd/fast-causal 60
+HIGHD_DIRS_control := data/highd results/highd/control figures/highd/control 60
+HIGHD_DIRS_control-causal := data/highd results/highd/control-causal figures/highd/control-causal 60
+HIGHD_DIRS_paper := data/highd results/highd/paper figures/highd/paper 60
+HIGHD_DIRS_paper-causal := data/highd results/highd/paper-causal figures/highd/paper-causal 60
+NGSIM_DIRS_smoke := data/ngsim results/ngsim/smoke figures/ngsim/smoke 6
+NGSIM_DIRS_smoke-causal := data/ngsim results/ngsim/smoke-causal figures/ngsim/smoke-causal 6
+NGSIM_DIRS_fast := data/ngsim results/ngsim figures/ngsim 60
+NGSIM_DIRS_fast-causal := data/ngsim results/ngsim/fast-causal figures/ngsim/fast-causal 60
+NGSIM_DIRS_control := data/ngsim results/ngsim/control figures/ngsim/control 60
+NGSIM_DIRS_control-causal := data/ngsim results/ngsim/control-causal figures/ngsim/control-causal 60
+NGSIM_DIRS_paper := data/ngsim results/ngsim/paper figures/ngsim/paper 60
+NGSIM_DIRS_paper-causal := data/ngsim results/ngsim/paper-causal figures/ngsim/paper-causal 60
 ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal),)
 $(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal)
 endif
-PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$(CITYSIM_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))
+REAL_SOURCE := $(if $(filter highd,$(SOURCE_FORMAT)),HIGHD,$(if $(filter ngsim,$(SOURCE_FORMAT)),NGSIM,CITYSIM))
+PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))
 DATA_DIR    ?= $(word 1,$(PROFILE_DIRS))
 RESULTS_DIR ?= $(word 2,$(PROFILE_DIRS))
 FIGURES_DIR ?= $(word 3,$(PROFILE_DIRS))

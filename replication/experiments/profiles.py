@@ -243,7 +243,11 @@ def causal(profile: Profile) -> Profile:
 PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER) for p in (base, causal(base))}
 
 
-def default_dirs(name: str, citysim: bool = False) -> dict[str, Path]:
+REAL_SOURCES: tuple[str, ...] = ("citysim", "highd", "ngsim")
+"""Real datasets (``make ... CITYSIM_DIR=`` or ``SOURCE_DIR= SOURCE_FORMAT=``), each with directories of its own."""
+
+
+def default_dirs(name: str, citysim: bool = False, source: str = "citysim") -> dict[str, Path]:
     """The default ``data``, ``results`` and ``figures`` directories of a profile,
     relative to the repository; the one place they are decided.
 
@@ -252,7 +256,9 @@ def default_dirs(name: str, citysim: bool = False) -> dict[str, Path]:
     ``figures/<name>/``; ``smoke`` simulates and processes its own short
     surrogate in ``data/smoke/``. Real CitySim data (``make ... CITYSIM_DIR=``)
     gets ``data/citysim/``, ``results/citysim[/<name>]/`` and
-    ``figures/citysim[/<name>]/``, never mixed with the surrogate's. The
+    ``figures/citysim[/<name>]/``, never mixed with the surrogate's; highD and
+    NGSIM (``make ... SOURCE_DIR= SOURCE_FORMAT=highd|ngsim``, ``citysim=True,
+    source=...``) the same under their own name. The
     Makefile reads these from ``profiles.mk``, generated from this function
     (``python -m replication.experiments.profiles > replication/experiments/profiles.mk``,
     checked by the tests); the commands use them when no directory is given.
@@ -261,8 +267,11 @@ def default_dirs(name: str, citysim: bool = False) -> dict[str, Path]:
     sub = Path() if name == FAST.name else Path(name)
     name = name.removesuffix(CAUSAL_SUFFIX)       # a causal twin reads its base profile's data
     if citysim:
-        return {"data": Path("data/citysim"), "results": Path("results/citysim") / sub,
-                "figures": Path("figures/citysim") / sub}
+        if source not in REAL_SOURCES:
+            raise InputError(f"unknown data source '{source}'", column="SOURCE_FORMAT",
+                             hint=f"use one of {', '.join(REAL_SOURCES)}")
+        return {"data": Path("data") / source, "results": Path("results") / source / sub,
+                "figures": Path("figures") / source / sub}
     return {"data": Path("data/smoke") if name == SMOKE.name else Path("data"),
             "results": Path("results") / sub, "figures": Path("figures") / sub}
 
@@ -290,8 +299,8 @@ def fill_default_dirs(args: argparse.Namespace, **kinds: str) -> argparse.Namesp
 
 def make_fragment() -> str:
     """``profiles.mk``: the Makefile's per-profile defaults, from :func:`default_dirs`."""
-    def row(prefix: str, name: str, citysim: bool) -> str:
-        d = default_dirs(name, citysim)
+    def row(prefix: str, name: str, citysim: bool, source: str = "citysim") -> str:
+        d = default_dirs(name, citysim, source)
         return f"{prefix}_{name} := {d['data'].as_posix()} {d['results'].as_posix()} " \
                f"{d['figures'].as_posix()} {PROFILES[name].sim_minutes}"
 
@@ -299,14 +308,16 @@ def make_fragment() -> str:
         "# Generated from replication/experiments/profiles.py by",
         "#   python -m replication.experiments.profiles > replication/experiments/profiles.mk",
         "# (tests/test_protocol.py checks that it is current). Per profile: data, results and",
-        "# figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row.",
+        "# figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row, or",
+        "# the HIGHD_/NGSIM_ row with SOURCE_FORMAT=highd|ngsim.",
         "# Every default is ?=, so DATA_DIR=..., RESULTS_DIR=... and FIGURES_DIR=... win.",
         *(row("SURROGATE_DIRS", name, False) for name in PROFILES),
-        *(row("CITYSIM_DIRS", name, True) for name in PROFILES),
+        *(row(f"{source.upper()}_DIRS", name, True, source) for source in REAL_SOURCES for name in PROFILES),
         f"ifeq ($(filter $(PROFILE),{' '.join(PROFILES)}),)",
         f"$(error unknown PROFILE '$(PROFILE)': use one of {', '.join(PROFILES)})",
         "endif",
-        "PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$(CITYSIM_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))",
+        "REAL_SOURCE := $(if $(filter highd,$(SOURCE_FORMAT)),HIGHD,$(if $(filter ngsim,$(SOURCE_FORMAT)),NGSIM,CITYSIM))",
+        "PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))",
         "DATA_DIR    ?= $(word 1,$(PROFILE_DIRS))",
         "RESULTS_DIR ?= $(word 2,$(PROFILE_DIRS))",
         "FIGURES_DIR ?= $(word 3,$(PROFILE_DIRS))",

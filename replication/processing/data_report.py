@@ -114,6 +114,24 @@ def _skipped_rows(skipped: dict) -> list[str]:
     return rows
 
 
+def _source_line(source: dict) -> str:
+    """What a highD or NGSIM adapter did (replication/data/sources.py), in one line."""
+    if source.get("format") == "highd":
+        recs = source.get("recordings", [])
+        return (f"Source: highD, {len(recs)} recording(s) (" + ", ".join(
+            f"{r['id']}: {r['vehicles']} vehicles at {r['frame_rate_hz']:g} Hz, location {r['location']}" for r in recs)
+            + f"), resampled linearly onto {source.get('resampled_to_hz')} Hz frames; lane lines at the published "
+              "upperLaneMarkings/lowerLaneMarkings.")
+    if source.get("format") == "ngsim":
+        files = source.get("files", [])
+        return (f"Source: NGSIM, {len(files)} file(s) (" + ", ".join(
+            f"{f['file']}: {f['vehicles']} vehicles" + (f", location {f['location']}" if f.get("location") else "")
+            for f in files) + f"), 10 Hz resampled linearly onto {source.get('resampled_to_hz')} Hz frames; "
+            f"{source.get('duplicate_rows', 0)} repeated row(s) kept once; {source.get('mainline_lanes')} mainline "
+            f"lanes, lines from the Lane_ID medians (spacing {', '.join(f'{v:.2f}' for v in source.get('lane_spacing_m', []))} m).")
+    return f"Source: {source}"
+
+
 def format_report(stats: dict, raw_text: str | None = None) -> str:
     """Markdown text of the report."""
     v, d, p = stats["vehicles"], stats["durations_s"], stats["paper"]
@@ -122,6 +140,7 @@ def format_report(stats: dict, raw_text: str | None = None) -> str:
         lines += ["## Raw data", "", raw_text.rstrip(), ""]
     lines += ["## Processing", "",
               "Settings: " + ", ".join(f"{k}={_fmt(val)}" for k, val in sorted(stats["settings"].items())), "",
+              *([_source_line(stats["source"]), ""] if stats.get("source") else []),
               "Carriageways: " + "; ".join(f"{n} ({c['lanes']} lanes, lines {', '.join(c['lines'])}, "
                                            f"{c['length_m']} m)" for n, c in stats["carriageways"].items()), "",
               ] + _lane_lines(stats["carriageways"]) + [

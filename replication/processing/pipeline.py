@@ -1,11 +1,12 @@
 """``tmmoe data``: the paper's processing chain from trajectory files to samples.
 
-    tmmoe data --source DIR --data-dir DIR [--stride STEPS] [--lcd-stride STEPS]
-               [--lcd-rule literature|paper]
+    tmmoe data --source DIR --data-dir DIR [--format auto|citysim|highd|ngsim]
+               [--stride STEPS] [--lcd-stride STEPS] [--lcd-rule literature|paper]
                [--lane-keepers 400] [--durations 3 6 9]
 
 ``DIR`` holds CitySim trajectory CSVs and ``lane_markings.csv`` (real data or
-the surrogate). Steps: lane reconstruction (:mod:`.lane_reconstruction`), smoothing
+the surrogate), or a highD or an NGSIM folder: each reader hands the chain the
+same interface (:mod:`replication.data.sources`). Steps: lane reconstruction (:mod:`.lane_reconstruction`), smoothing
 (:mod:`.smoothing`), road frame (:mod:`.roadframe`), lane-change events and
 vehicle selection (:mod:`.events`), neighbours and features
 (:mod:`.neighbours`, :mod:`.features`), windows (:mod:`.samples`) and the data
@@ -32,7 +33,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from replication import config, datafiles, io
-from replication.data import citysim, lane_markings
+from replication.data import sources as data_sources
 from replication.errors import InputError
 from replication.processing import (
     data_report, figure_data, lane_reconstruction, neighbours, roadframe, samples, smoothing,
@@ -47,6 +48,10 @@ DEFAULT_LCD_STRIDE = 1   # every step inside the LCD stage (the only LCL/LCR lab
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--source", type=Path, default=config.DATA_DIR / "surrogate",
                         help="directory of CitySim trajectory CSVs and lane_markings.csv")
+    parser.add_argument("--format", choices=("auto",) + data_sources.FORMATS, default="auto",
+                        help="the dataset's format (default auto: detected by the files present)")
+    parser.add_argument("--location", default=None,
+                        help="NGSIM only: the location of a file that holds several (us-101, i-80, ...)")
     parser.add_argument("--data-dir", type=Path, default=config.DATA_DIR,
                         help="where events.csv, samples_*.npz and the report go")
     parser.add_argument("--stride", type=int, default=DEFAULT_STRIDE,
@@ -178,8 +183,8 @@ def _check_args(args) -> None:
     source = Path(args.source)
     if not source.is_dir():
         raise InputError("source directory does not exist", path=source,
-                         hint="run `tmmoe simulate --out DIR` or pass --source with CitySim files")
-    if not (source / "lane_markings.csv").is_file():
+                         hint="run `tmmoe simulate --out DIR` or pass --source with trajectory files")
+    if getattr(args, "format", "auto") == "citysim" and not (source / "lane_markings.csv").is_file():
         raise InputError("lane_markings.csv is missing", path=source,
                          hint="put the site's lane markings (lineId,x_ft,y_ft) beside the trajectory files")
 
@@ -193,26 +198,24 @@ def command(args) -> int:
                              for inputs in datafiles.INPUTS]])
     wall = time.perf_counter()
     t0 = time.perf_counter()
-    paths = citysim.find_trajectory_files(source)
     # Every input is validated before anything is written: the files, their
     # plausibility, the lane reconstruction and every sample (the reader cache
     # is written only after all of that).
-    markings = lane_markings.read_lane_markings(source / "lane_markings.csv")
-    plaus = citysim.Plausibility(extent=citysim.markings_extent(markings), mode=args.implausible)
-    reading = citysim.read_validated(paths, cache_dir=data_dir / ".cache", plausibility=plaus)
-    tracks = reading.tracks
+    read = data_sources.read_source(source, getattr(args, "format", "auto"), cache_dir=data_dir / ".cache",
+                                    implausible=args.implausible, location=getattr(args, "location", None))
+    tracks, markings = read.tracks, read.markings
     read_s = time.perf_counter() - t0
     result = run_chain(tracks, markings, durations=args.durations, stride=args.stride,
                        lcd_stride=args.lcd_stride,
                        lcd_rule=args.lcd_rule, lane_keepers=args.lane_keepers, progress=True,
-                       markings_path=str(source / "lane_markings.csv"))
-    result.skipped["implausible"] = len(plaus.dropped)
+                       markings_path=read.markings_path)
+    result.skipped["implausible"] = len(read.dropped)
     for d, arrays in result.samples.items():
         samples.check_finite(datafiles.samples_path(data_dir, d), arrays, result.feature_names)
         samples.check_finite(datafiles.samples_path(data_dir, d, "causal"), result.causal_samples[d],
                              result.feature_names)
     t0 = time.perf_counter()
-    reading.save_cache()
+    read.save_cache()
     figure_data.write_figure_data(data_dir, tracks, markings, result.road, result.events, result.steps)
     io.write_csv(data_dir / "events.csv", result.events)
     counts = {}
@@ -226,16 +229,18 @@ def command(args) -> int:
                      "bytes": path.stat().st_size}
     timings = {"read": read_s, **result.timings, "write": time.perf_counter() - t0}
     timings["total"] = time.perf_counter() - wall
-    settings = {"source": str(source), "stride": args.stride, "lcd_stride": args.lcd_stride,
+    settings = {"source": str(source), "format": read.format, "stride": args.stride, "lcd_stride": args.lcd_stride,
                 "lcd_rule": args.lcd_rule,
                 "lane_keepers": args.lane_keepers, "durations": " ".join(map(str, args.durations)),
                 "seed": config.SEED, "features": len(result.feature_names), "implausible": args.implausible}
-    n_raw = tracks.groupby(["recording", "car_id"]).ngroups + len(plaus.dropped)
+    n_raw = tracks.groupby(["recording", "car_id"]).ngroups + len(read.dropped)
     stats = data_report.processing_stats(result.candidates, result.events, counts, result.road, settings,
                                          timings, n_raw, skipped=result.skipped, chain=result)
-    if plaus.dropped:
+    if read.dropped:
         stats["vehicles"]["implausible"] = [{"recording": r, "car_id": c, "reason": why}
-                                            for r, c, why in plaus.dropped]
+                                            for r, c, why in read.dropped]
+    if read.format != "citysim":
+        stats["source"] = read.report
     raw_stats, raw_text = data_report.raw_section(tracks, result.road.segment_length)
     print(data_report.write_report(data_dir, stats, raw_stats, raw_text))
     return 0

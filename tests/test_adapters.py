@@ -1,0 +1,251 @@
+"""highD and NGSIM through the chain: the adapters of replication/data/sources.py on scenes of known events.
+
+The scenes are written in each dataset's published format (the columns of highD's
+``XX_tracks.csv``/``XX_tracksMeta.csv``/``XX_recordingMeta.csv``, and of NGSIM's
+trajectories CSV), with vehicles that keep their lanes and one lane change whose
+centre crosses the line at a known time.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication import cli, config
+from replication.data import highd, ngsim, sources
+from replication.errors import InputError
+from replication.processing import pipeline
+
+def lateral(t, t0, dur, d0, dd):
+    u = np.clip((t - t0) / dur, 0, 1)
+    return d0 + dd * 0.5 * (1 - np.cos(np.pi * u))
+
+def write_highd_scene(out: Path, rid="01", rate=25.0, seconds=30.0):
+    out.mkdir(parents=True, exist_ok=True)
+    upper = [8.51, 12.31, 16.11, 19.91]        # 3 lanes towards -x
+    lower = [22.91, 26.71, 30.51, 34.31]       # 3 lanes towards +x
+    frames = np.arange(1, int(seconds * rate) + 1)
+    t = frames / rate
+    rows, meta = [], []
+    def add(vid, s0, v, ycentre, direction, L=4.6, W=1.9):
+        x_c = s0 + v * t if direction == 2 else 420 - (s0 + v * t)
+        y_c = ycentre(t) if callable(ycentre) else np.full_like(t, ycentre)
+        ok = (x_c > 0) & (x_c < 420)
+        vy = np.gradient(y_c, t)
+        for k in np.flatnonzero(ok):
+            rows.append({"frame": int(frames[k]), "id": vid, "x": round(x_c[k] - L / 2, 2), "y": round(y_c[k] - W / 2, 2),
+                         "width": L, "height": W, "xVelocity": v if direction == 2 else -v, "yVelocity": round(vy[k], 3),
+                         "xAcceleration": 0.0, "yAcceleration": 0.0, "frontSightDistance": 100.0, "backSightDistance": 100.0,
+                         "dhw": 0.0, "thw": 0.0, "ttc": 0.0, "precedingXVelocity": 0.0, "precedingId": 0, "followingId": 0,
+                         "leftPrecedingId": 0, "leftAlongsideId": 0, "leftFollowingId": 0, "rightPrecedingId": 0,
+                         "rightAlongsideId": 0, "rightFollowingId": 0, "laneId": 5})
+        meta.append({"id": vid, "width": L, "height": W, "initialFrame": int(frames[ok][0]), "finalFrame": int(frames[ok][-1]),
+                     "numFrames": int(ok.sum()), "class": "Car", "drivingDirection": direction, "traveledDistance": 0.0,
+                     "minXVelocity": v, "maxXVelocity": v, "meanXVelocity": v, "minDHW": -1, "minTHW": -1, "minTTC": -1,
+                     "numLaneChanges": 0})
+    lane = lambda lines, k: 0.5 * (lines[k] + lines[k + 1])
+    vid = 1
+    for k in range(3):
+        for s0 in (0.0, 60.0, 120.0):
+            add(vid, s0 - 40 * k, 24.0 + k, lane(lower, k), 2); vid += 1
+            add(vid, s0 - 30 * k, 25.0 + k, lane(upper, k), 1); vid += 1
+    # a lane change on the lower carriageway: from the middle lane (y 28.6) to the lane above it (26.7 -> left of +x)
+    add(vid, -20.0, 25.0, lambda tt: lateral(tt, 10.0, 4.0, lane(lower, 1), lane(lower, 0) - lane(lower, 1)), 2); vid += 1
+    pd.DataFrame(rows).to_csv(out / f"{rid}_tracks.csv", index=False)
+    pd.DataFrame(meta).to_csv(out / f"{rid}_tracksMeta.csv", index=False)
+    pd.DataFrame([{"id": int(rid), "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
+                   "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
+                   "totalDrivenTime": 0.0, "numVehicles": vid - 1, "numCars": vid - 1, "numTrucks": 0,
+                   "upperLaneMarkings": ";".join(map(str, upper)), "lowerLaneMarkings": ";".join(map(str, lower))}]
+                 ).to_csv(out / f"{rid}_recordingMeta.csv", index=False)
+
+def write_ngsim_scene(out: Path, seconds=40.0, location="us-101"):
+    out.mkdir(parents=True, exist_ok=True)
+    ft = 0.3048
+    frame = np.arange(1000, 1000 + int(seconds * 10))
+    t = (frame - frame[0]) / 10.0
+    rows = []
+    lane_c = lambda k: (k - 0.5) * 12.0     # ft from the left edge, lane 1 leftmost
+    def add(vid, y0, v, xfun, lanefun, L=15.0, W=6.0):
+        y = y0 + v * t                          # front centre, ft
+        x = xfun(t)
+        ok = (y > 0) & (y < 2100)
+        for k in np.flatnonzero(ok):
+            rows.append({"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(ok.sum()),
+                         "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(x[k], 3), "Local_Y": round(y[k], 3),
+                         "Global_X": 6451000.0, "Global_Y": 1873000.0, "v_length": L, "v_Width": W, "v_Class": 2,
+                         "v_Vel": v, "v_Acc": 0.0, "Lane_ID": int(lanefun(x[k])), "O_Zone": 0, "D_Zone": 0, "Int_ID": 0,
+                         "Section_ID": 0, "Direction": 2, "Movement": 1, "Preceding": 0, "Following": 0,
+                         "Space_Headway": 0.0, "Time_Headway": 0.0, "Location": location})
+    lanefun = lambda x: min(5, max(1, int(x // 12.0) + 1))
+    vid = 1
+    for k in range(1, 6):
+        for y0 in (0.0, 200.0, 400.0):
+            add(vid, y0 - 30 * k, 70.0 + 2 * k, lambda tt, k=k: np.full_like(tt, lane_c(k)), lanefun); vid += 1
+    add(vid, 100.0, 75.0, lambda tt: lateral(tt, 12.0, 4.0, lane_c(3), 12.0), lanefun); vid += 1   # to the right
+    pd.DataFrame(rows).to_csv(out / "trajectories-0750am-0805am.csv", index=False)
+
+
+HIGHD_CROSSING_S = 12.0      # the highD lane changer's centre crosses the line (cosine from 10 s over 4 s)
+NGSIM_CROSSING_S = 114.0     # the NGSIM one: frames from 1000 (100 s), cosine from 112 s over 4 s
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory):
+    base = tmp_path_factory.mktemp("adapters")
+    write_highd_scene(base / "highd")
+    write_ngsim_scene(base / "ngsim")
+    return base
+
+
+@pytest.mark.unit
+def test_resample_puts_a_25_hz_line_onto_the_30_hz_frames_exactly():
+    t = np.arange(1, 51) / 25.0
+    frames, v = sources.resample(t, {"x": 3.0 + 20.0 * t}, step_ok=1.5 / 25)
+    assert frames[0] == 2 and frames[-1] == 60 and np.all(np.diff(frames) == 1)   # 0.04 s -> frame 2 (0.0667 s)
+    assert np.allclose(v["x"], 3.0 + 20.0 * frames / config.FPS)
+    # a gap of more than 1.5 samples stays a gap
+    frames, _ = sources.resample(np.r_[t[:10], t[20:]], {"x": t[np.r_[0:10, 20:50]]}, step_ok=1.5 / 25)
+    assert not np.any((frames > 10 * 30 / 25) & (frames < 21 * 30 / 25 - 1))
+
+
+@pytest.mark.unit
+def test_boxes_put_the_front_right_corner_right_of_the_driver():
+    rows = sources.boxes("r", 1, np.arange(3), np.zeros(3), np.zeros(3), np.array([1.0, 0.0]), 4.0, 2.0,
+                         np.ones(3), np.ones(3))
+    assert rows["head_x"].iloc[0] == 2.0 and rows["tail_x"].iloc[0] == -2.0
+    assert rows["bb1_y"].iloc[0] == 1.0 and rows["bb4_y"].iloc[0] == -1.0     # +x traffic: right is +y (down)
+    left = sources.boxes("r", 2, np.arange(3), np.zeros(3), np.zeros(3), np.array([-1.0, 0.0]), 4.0, 2.0,
+                         np.ones(3), np.ones(3))
+    assert left["bb1_y"].iloc[0] == -1.0 and left["head_x"].iloc[0] == -2.0
+    assert list(rows.columns) == list(sources.TRACK_COLUMNS)
+
+
+@pytest.mark.unit
+def test_the_format_is_detected_from_the_files(scenes, tmp_path):
+    assert sources.detect(scenes / "highd") == "highd"
+    assert sources.detect(scenes / "ngsim") == "ngsim"
+    (tmp_path / "lane_markings.csv").write_text("lineId,x_ft,y_ft\n")
+    assert sources.detect(tmp_path) == "citysim"
+
+
+def _events(result) -> pd.DataFrame:
+    return result.events[result.events["intention"] != "LK"]
+
+
+@pytest.mark.unit
+def test_highd_through_the_chain_finds_the_lane_change_where_it_is(scenes):
+    src = highd.read(scenes / "highd")
+    assert src.report["recordings"][0]["frame_rate_hz"] == 25.0
+    assert set(src.markings["line_id"]) == {f"U{k}" for k in range(4)} | {f"L{k}" for k in range(4)}
+    result = pipeline.run_chain(src.tracks, src.markings, durations=(3,), lane_keepers=40)
+    for name in ("+x", "-x"):
+        c = result.road.carriageways[name]
+        assert c.n_lanes == 3 and c.lane_width == pytest.approx(3.8, abs=0.01)
+    lc = _events(result)
+    assert len(lc) == 1 and lc["intention"].iloc[0] == "LCL" and lc["direction"].iloc[0] == "+x"
+    assert 10.0 < lc["lcd_start_s"].iloc[0] < 10.5                    # the lateral motion starts at 10 s
+    middle = 0.5 * (lc["lce_start_s"].iloc[0] + lc["lce_end_s"].iloc[0])
+    assert middle == pytest.approx(HIGHD_CROSSING_S, abs=0.15)          # the box straddles the line around 12 s
+    assert (result.samples[3]["y_intent"] == config.INTENT_INDEX["LCL"]).sum() > 0
+
+
+@pytest.mark.unit
+def test_ngsim_through_the_chain_on_one_carriageway(scenes):
+    src = ngsim.read(scenes / "ngsim")
+    assert src.report["mainline_lanes"] == 5
+    assert src.report["lane_spacing_m"] == pytest.approx([12 * config.FT_TO_M] * 4, abs=0.01)
+    result = pipeline.run_chain(src.tracks, src.markings, durations=(3,), lane_keepers=40)
+    assert list(result.road.carriageways) == ["+x"] and result.road.carriageways["+x"].n_lanes == 5
+    lc = _events(result)
+    assert len(lc) == 1 and lc["intention"].iloc[0] == "LCR"          # Local_X grows: to the driver's right
+    middle = 0.5 * (lc["lce_start_s"].iloc[0] + lc["lce_end_s"].iloc[0])
+    assert middle == pytest.approx(NGSIM_CROSSING_S, abs=0.15)
+    # the centre is the front centre moved back half the 15 ft length
+    first = src.tracks.iloc[0]
+    assert first["head_x"] - first["x"] == pytest.approx(7.5 * config.FT_TO_M)
+
+
+@pytest.mark.unit
+def test_an_ngsim_file_of_several_locations_needs_one_chosen(scenes, tmp_path):
+    frame = pd.read_csv(next((scenes / "ngsim").glob("*.csv")))
+    both = pd.concat([frame, frame.assign(Location="i-80")])
+    both.to_csv(tmp_path / "all.csv", index=False)
+    with pytest.raises(InputError, match="2 locations .i-80, us-101.") as err:
+        ngsim.read(tmp_path)
+    assert "--location" in str(err.value)
+    assert ngsim.read(tmp_path, location="US-101").report["files"][0]["location"] == "us-101"
+
+
+def _set_field(text: str, line: int, field: int, value: str) -> str:
+    """``text`` with field ``field`` (0-based) of its 1-based ``line`` set to ``value``."""
+    lines = text.splitlines()
+    cells = lines[line - 1].split(",")
+    cells[field] = value
+    lines[line - 1] = ",".join(cells)
+    return "\n".join(lines) + "\n"
+
+
+def _broken(scenes, tmp_path, name, edit):
+    d = tmp_path / "broken"
+    d.mkdir()
+    for p in (scenes / "highd").glob("*.csv"):
+        (d / p.name).write_text(p.read_text())
+    path = d / name
+    path.write_text(edit(path.read_text()))
+    return d, path
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("name,edit,where,what", [
+    ("01_tracks.csv", lambda s: s.replace("xVelocity", "xSpeed", 1), "row 1, column 'xVelocity'", "missing column"),
+    ("01_tracks.csv", lambda s: _set_field(s, line=6, field=2, value="fast"),
+     "row 6, column 'x'", "value 'fast' is not a finite number"),
+    ("01_tracksMeta.csv", lambda s: s.replace(",Car,2,", ",Car,3,", 1), "column 'drivingDirection'", "neither 1"),
+    ("01_recordingMeta.csv", lambda s: s.replace("22.91;", "22.91;x;", 1), "column 'lowerLaneMarkings'",
+     "is not a ';'-separated list"),
+])
+def test_bad_highd_files_are_named_with_their_row_and_column(scenes, tmp_path, name, edit, where, what):
+    d, path = _broken(scenes, tmp_path, name, edit)
+    with pytest.raises(InputError) as err:
+        highd.read(d)
+    text = str(err.value)
+    assert text.startswith(str(path)) and where in text and what in text, text
+
+
+@pytest.mark.unit
+def test_two_highd_recordings_of_different_roads_are_refused(scenes, tmp_path):
+    d, _ = _broken(scenes, tmp_path, "01_recordingMeta.csv", lambda s: s)
+    for suffix in ("tracks", "tracksMeta"):
+        (d / f"02_{suffix}.csv").write_text((d / f"01_{suffix}.csv").read_text())
+    (d / "02_recordingMeta.csv").write_text((d / "01_recordingMeta.csv").read_text().replace("8.51;", "9.51;"))
+    with pytest.raises(InputError, match="differ from those of 01_recordingMeta.csv"):
+        highd.read(d)
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("fmt", ["highd", "ngsim"])
+def test_tmmoe_data_on_each_format_writes_samples_and_names_the_source(scenes, tmp_path, fmt, capsys):
+    out = tmp_path / "data"
+    assert cli.main(["data", "--source", str(scenes / fmt), "--data-dir", str(out), "--lane-keepers", "40",
+                     "--durations", "3"]) == 0
+    report = (out / "data_report.md").read_text()
+    assert f"format={fmt}" in report
+    with np.load(out / "samples_3s.npz") as z, np.load(out / "samples_3s_causal.npz") as c:
+        assert z["X"].shape == c["X"].shape and len(z["y_intent"]) > 0
+    capsys.readouterr()
+    # a broken file: one line, exit 2, nothing written
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for p in (scenes / fmt).glob("*.csv"):
+        text = p.read_text()
+        if p.name.endswith("_tracks.csv") or fmt == "ngsim":
+            text = _set_field(text, line=4, field=2 if fmt == "highd" else 4, value="")   # x, Local_X
+        (bad / p.name).write_text(text)
+    assert cli.main(["data", "--source", str(bad), "--data-dir", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "row 4" in err[0] and "the value is missing" in err[0], err
+    assert not (tmp_path / "o").exists()
