@@ -110,3 +110,37 @@ def test_lane_keeper_table_leaves_edge_causes_out_of_its_steady_share():
     assert steady == int(((t >= 1.5) & (t <= t[-1] - 1.5)).sum())
     assert sum(row["steps"] for row in r["by_position"]) == 300
     assert r["steady_max_over_median"] is None                      # no bin has 200 steady steps
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+def test_make_table1_smoke_causal_trains_on_the_causal_inputs(tmp_path_factory, tmp_path):
+    """The causal twin of the smoke profile end to end on the same data: its runs read
+    ``samples_6s_causal.npz``, its tables say so and report the sigmas' check."""
+    import os
+    import subprocess
+
+    from figure_fixtures import smoke_outputs
+
+    from replication import config
+
+    v = smoke_outputs(tmp_path_factory.getbasetemp())
+    results = tmp_path / "smoke-causal"
+    proc = subprocess.run(["make", "--no-print-directory", "table1", "PROFILE=smoke-causal", "JOBS=2",
+                           f"DATA_DIR={v['DATA_DIR']}", f"RESULTS_DIR={results}", f"STAMP={v['STAMP']}"],
+                          cwd=config.ROOT, capture_output=True, text=True,
+                          env={**os.environ, "TF_CPP_MIN_LOG_LEVEL": "3"})
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    table = (results / "table1.md").read_text()
+    assert "profile `smoke-causal`" in table and "Inputs: causal" in table
+    assert "Eq. 16's sigmas at the reported epoch" in table
+    runs = sorted((results / "runs").glob("*_f0.json"))
+    assert runs
+    for path in runs:
+        r = json.loads(path.read_text())
+        assert r["profile"]["inputs"] == "causal"
+        if r["run"]["kind"] == "model":
+            assert r["data"]["file"] == "samples_6s_causal.npz"
+            assert set(r["training"]["sigmas"]) == {"intent", "lon", "lat", "within_tolerance"}
+            with np.load(path.with_name(path.stem + ".predictions.npz")) as z:
+                assert z["val_intent_prob"].shape == (r["data"]["n_val"], 3)
