@@ -138,9 +138,9 @@ def test_make_table1_smoke_causal_trains_on_the_causal_inputs(tmp_path_factory, 
     assert runs
     for path in runs:
         r = json.loads(path.read_text())
-        assert r["profile"]["inputs"] == "causal"
+        assert r["data"]["file"] == "samples_6s_causal.npz"
         if r["run"]["kind"] == "model":
-            assert r["data"]["file"] == "samples_6s_causal.npz"
+            assert r["profile"]["inputs"] == "causal"
             assert set(r["training"]["sigmas"]) == {"intent", "lon", "lat", "within_tolerance"}
             with np.load(path.with_name(path.stem + ".predictions.npz")) as z:
                 assert z["val_intent_prob"].shape == (r["data"]["n_val"], 3)
