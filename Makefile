@@ -273,7 +273,7 @@ gallery: ## copy the PNGs of `make figures` (fast profile) into docs/gallery/, t
 	cp $(filter %.png,$(FIGURE_FILES)) docs/gallery/
 
 # ---------------------------------------------------------------- README
-.PHONY: fresh-clone
+.PHONY: fresh-clone lint
 FRESH_DIR    ?= /tmp/tmmoe-fresh
 FRESH_TARGET ?= table1
 fresh-clone: $(STAMP) ## time `make FRESH_TARGET` (table1) in a fresh clone of HEAD at FRESH_DIR -> results/fresh_clone_FRESH_TARGET.md
@@ -313,8 +313,11 @@ notebooks: $(NB_STAMP) ## JupyterLab on notebooks/ for PROFILE's data and result
 # TEST_JOBS=0 runs them all in one process
 TEST_JOBS    ?= $(JOBS)
 .PHONY: test test-unit
-test: $(STAMP) ## run the whole test suite: unit, e2e and slow tests, TEST_JOBS at a time (markers: pyproject.toml)
+test: lint ## the lint, then the whole test suite: unit, e2e and slow tests, TEST_JOBS at a time (markers: pyproject.toml)
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder --durations=15
+
+lint: $(STAMP) ## ruff on the package and the tests (pycodestyle, pyflakes; configuration in pyproject.toml)
+	$(VENV)/bin/ruff check replication tests
 
 test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit, 75-100 s on 2 cores)
 	$(PY) -m pytest -q -m unit

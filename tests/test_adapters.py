@@ -19,73 +19,98 @@ from replication.data import highd, ngsim, sources
 from replication.errors import InputError
 from replication.processing import pipeline
 
-def lateral(t, t0, dur, d0, dd):
-    u = np.clip((t - t0) / dur, 0, 1)
+HIGHD_UPPER = [8.51, 12.31, 16.11, 19.91]     # the y (m) of the upper carriageway's lines: 3 lanes towards -x
+HIGHD_LOWER = [22.91, 26.71, 30.51, 34.31]    # the lower carriageway: 3 lanes towards +x
+HIGHD_IMAGE_M = 420.0
+NGSIM_LANE_FT = 12.0
+
+
+def lateral(t, t0, duration, d0, dd):
+    """A cosine lane change: ``d0`` until ``t0``, then ``d0 + dd`` after ``duration`` s."""
+    u = np.clip((t - t0) / duration, 0, 1)
     return d0 + dd * 0.5 * (1 - np.cos(np.pi * u))
 
+
+def lane_centre(lines, k):
+    return 0.5 * (lines[k] + lines[k + 1])
+
+
+def highd_vehicle(vid, t, frames, s0, v, y_centre, direction, length=4.6, width=1.9):
+    """highD rows (tracks, tracksMeta) of one vehicle at speed ``v`` with centre ``y_centre(t)``."""
+    x_c = s0 + v * t if direction == 2 else HIGHD_IMAGE_M - (s0 + v * t)
+    y_c = y_centre(t)
+    seen = (x_c > 0) & (x_c < HIGHD_IMAGE_M)
+    vy = np.gradient(y_c, t)
+    zeros = dict.fromkeys(("xAcceleration", "yAcceleration", "dhw", "thw", "ttc", "precedingXVelocity"), 0.0)
+    ids = dict.fromkeys(("precedingId", "followingId", "leftPrecedingId", "leftAlongsideId", "leftFollowingId",
+                         "rightPrecedingId", "rightAlongsideId", "rightFollowingId"), 0)
+    tracks = [{"frame": int(frames[k]), "id": vid, "x": round(x_c[k] - length / 2, 2),
+               "y": round(y_c[k] - width / 2, 2), "width": length, "height": width,
+               "xVelocity": v if direction == 2 else -v, "yVelocity": round(vy[k], 3), **zeros,
+               "frontSightDistance": 100.0, "backSightDistance": 100.0, **ids, "laneId": 5}
+              for k in np.flatnonzero(seen)]
+    meta = {"id": vid, "width": length, "height": width, "initialFrame": int(frames[seen][0]),
+            "finalFrame": int(frames[seen][-1]), "numFrames": int(seen.sum()), "class": "Car",
+            "drivingDirection": direction, "traveledDistance": 0.0, "minXVelocity": v, "maxXVelocity": v,
+            "meanXVelocity": v, "minDHW": -1, "minTHW": -1, "minTTC": -1, "numLaneChanges": 0}
+    return tracks, meta
+
+
 def write_highd_scene(out: Path, rid="01", rate=25.0, seconds=30.0):
+    """Recording ``rid``: three lane keepers per lane on both carriageways, and one vehicle of the lower
+    carriageway that changes from its middle lane to the lane above it (the driver's left) from 10 s
+    over 4 s: its centre crosses the line at 12 s."""
     out.mkdir(parents=True, exist_ok=True)
-    upper = [8.51, 12.31, 16.11, 19.91]        # 3 lanes towards -x
-    lower = [22.91, 26.71, 30.51, 34.31]       # 3 lanes towards +x
     frames = np.arange(1, int(seconds * rate) + 1)
     t = frames / rate
-    rows, meta = [], []
-    def add(vid, s0, v, ycentre, direction, L=4.6, W=1.9):
-        x_c = s0 + v * t if direction == 2 else 420 - (s0 + v * t)
-        y_c = ycentre(t) if callable(ycentre) else np.full_like(t, ycentre)
-        ok = (x_c > 0) & (x_c < 420)
-        vy = np.gradient(y_c, t)
-        for k in np.flatnonzero(ok):
-            rows.append({"frame": int(frames[k]), "id": vid, "x": round(x_c[k] - L / 2, 2), "y": round(y_c[k] - W / 2, 2),
-                         "width": L, "height": W, "xVelocity": v if direction == 2 else -v, "yVelocity": round(vy[k], 3),
-                         "xAcceleration": 0.0, "yAcceleration": 0.0, "frontSightDistance": 100.0, "backSightDistance": 100.0,
-                         "dhw": 0.0, "thw": 0.0, "ttc": 0.0, "precedingXVelocity": 0.0, "precedingId": 0, "followingId": 0,
-                         "leftPrecedingId": 0, "leftAlongsideId": 0, "leftFollowingId": 0, "rightPrecedingId": 0,
-                         "rightAlongsideId": 0, "rightFollowingId": 0, "laneId": 5})
-        meta.append({"id": vid, "width": L, "height": W, "initialFrame": int(frames[ok][0]), "finalFrame": int(frames[ok][-1]),
-                     "numFrames": int(ok.sum()), "class": "Car", "drivingDirection": direction, "traveledDistance": 0.0,
-                     "minXVelocity": v, "maxXVelocity": v, "meanXVelocity": v, "minDHW": -1, "minTHW": -1, "minTTC": -1,
-                     "numLaneChanges": 0})
-    lane = lambda lines, k: 0.5 * (lines[k] + lines[k + 1])
-    vid = 1
+    cars = []
     for k in range(3):
         for s0 in (0.0, 60.0, 120.0):
-            add(vid, s0 - 40 * k, 24.0 + k, lane(lower, k), 2); vid += 1
-            add(vid, s0 - 30 * k, 25.0 + k, lane(upper, k), 1); vid += 1
-    # a lane change on the lower carriageway: from the middle lane (y 28.6) to the lane above it (26.7 -> left of +x)
-    add(vid, -20.0, 25.0, lambda tt: lateral(tt, 10.0, 4.0, lane(lower, 1), lane(lower, 0) - lane(lower, 1)), 2); vid += 1
+            for lines, direction, offset, v in ((HIGHD_LOWER, 2, 40, 24.0), (HIGHD_UPPER, 1, 30, 25.0)):
+                y = lane_centre(lines, k)
+                cars.append((s0 - offset * k, v + k, lambda tt, y=y: np.full_like(tt, y), direction))
+    d0 = lane_centre(HIGHD_LOWER, 1)
+    cars.append((-20.0, 25.0, lambda tt: lateral(tt, 10.0, 4.0, d0, lane_centre(HIGHD_LOWER, 0) - d0), 2))
+    rows, meta = [], []
+    for vid, (s0, v, y_centre, direction) in enumerate(cars, start=1):
+        tracks, info = highd_vehicle(vid, t, frames, s0, v, y_centre, direction)
+        rows += tracks
+        meta.append(info)
     pd.DataFrame(rows).to_csv(out / f"{rid}_tracks.csv", index=False)
     pd.DataFrame(meta).to_csv(out / f"{rid}_tracksMeta.csv", index=False)
-    pd.DataFrame([{"id": int(rid), "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
-                   "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
-                   "totalDrivenTime": 0.0, "numVehicles": vid - 1, "numCars": vid - 1, "numTrucks": 0,
-                   "upperLaneMarkings": ";".join(map(str, upper)), "lowerLaneMarkings": ";".join(map(str, lower))}]
-                 ).to_csv(out / f"{rid}_recordingMeta.csv", index=False)
+    recording = {"id": int(rid), "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
+                 "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
+                 "totalDrivenTime": 0.0, "numVehicles": len(cars), "numCars": len(cars), "numTrucks": 0,
+                 "upperLaneMarkings": ";".join(map(str, HIGHD_UPPER)),
+                 "lowerLaneMarkings": ";".join(map(str, HIGHD_LOWER))}
+    pd.DataFrame([recording]).to_csv(out / f"{rid}_recordingMeta.csv", index=False)
+
+
+def ngsim_lane(local_x_ft):
+    return min(5, max(1, int(local_x_ft // NGSIM_LANE_FT) + 1))
+
 
 def write_ngsim_scene(out: Path, seconds=40.0, location="us-101"):
+    """US-101-like: five 12 ft lanes (lane 1 leftmost), three lane keepers per lane, and one vehicle that
+    changes from lane 3 to lane 4 (the driver's right) from 12 s after the first frame (1000, i.e. 100 s)
+    over 4 s: its centre crosses the line at 114 s."""
     out.mkdir(parents=True, exist_ok=True)
-    ft = 0.3048
     frame = np.arange(1000, 1000 + int(seconds * 10))
     t = (frame - frame[0]) / 10.0
+    cars = [(y0 - 30 * k, 70.0 + 2 * k, np.full_like(t, (k - 0.5) * NGSIM_LANE_FT))
+            for k in range(1, 6) for y0 in (0.0, 200.0, 400.0)]
+    cars.append((100.0, 75.0, lateral(t, 12.0, 4.0, 2.5 * NGSIM_LANE_FT, NGSIM_LANE_FT)))
     rows = []
-    lane_c = lambda k: (k - 0.5) * 12.0     # ft from the left edge, lane 1 leftmost
-    def add(vid, y0, v, xfun, lanefun, L=15.0, W=6.0):
-        y = y0 + v * t                          # front centre, ft
-        x = xfun(t)
-        ok = (y > 0) & (y < 2100)
-        for k in np.flatnonzero(ok):
-            rows.append({"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(ok.sum()),
-                         "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(x[k], 3), "Local_Y": round(y[k], 3),
-                         "Global_X": 6451000.0, "Global_Y": 1873000.0, "v_length": L, "v_Width": W, "v_Class": 2,
-                         "v_Vel": v, "v_Acc": 0.0, "Lane_ID": int(lanefun(x[k])), "O_Zone": 0, "D_Zone": 0, "Int_ID": 0,
-                         "Section_ID": 0, "Direction": 2, "Movement": 1, "Preceding": 0, "Following": 0,
-                         "Space_Headway": 0.0, "Time_Headway": 0.0, "Location": location})
-    lanefun = lambda x: min(5, max(1, int(x // 12.0) + 1))
-    vid = 1
-    for k in range(1, 6):
-        for y0 in (0.0, 200.0, 400.0):
-            add(vid, y0 - 30 * k, 70.0 + 2 * k, lambda tt, k=k: np.full_like(tt, lane_c(k)), lanefun); vid += 1
-    add(vid, 100.0, 75.0, lambda tt: lateral(tt, 12.0, 4.0, lane_c(3), 12.0), lanefun); vid += 1   # to the right
+    for vid, (y0, v, local_x) in enumerate(cars, start=1):
+        local_y = y0 + v * t                      # the front centre, ft
+        seen = (local_y > 0) & (local_y < 2100)
+        rows += [{"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(seen.sum()),
+                  "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(local_x[k], 3),
+                  "Local_Y": round(local_y[k], 3), "Global_X": 6451000.0, "Global_Y": 1873000.0, "v_length": 15.0,
+                  "v_Width": 6.0, "v_Class": 2, "v_Vel": v, "v_Acc": 0.0, "Lane_ID": ngsim_lane(local_x[k]),
+                  "O_Zone": 0, "D_Zone": 0, "Int_ID": 0, "Section_ID": 0, "Direction": 2, "Movement": 1,
+                  "Preceding": 0, "Following": 0, "Space_Headway": 0.0, "Time_Headway": 0.0, "Location": location}
+                 for k in np.flatnonzero(seen)]
     pd.DataFrame(rows).to_csv(out / "trajectories-0750am-0805am.csv", index=False)
 
 

@@ -23,14 +23,12 @@ import pickle
 import resource
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from replication import config
 from test_processing_toys import W, citysim_csv, make_markings, markings_csv, toy_traffic, vehicle
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from protocol_fixtures import make_data_dir
-from replication.experiments import diagnosis, profiles
+from replication.experiments import diagnosis
 
 
 @pytest.mark.e2e

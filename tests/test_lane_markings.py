@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import pickle
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from replication import cli, config
+from replication import cli
 from replication.data import surrogate
 from replication.data.lane_markings import convert_lanes, read_lane_markings
 from replication.errors import InputError

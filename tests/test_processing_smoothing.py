@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
 from replication.processing import smoothing
 from test_processing_toys import W, vehicle

@@ -150,7 +150,8 @@ def gap_dv_da(draw, lo=-1e6, hi=1e6):
 def road_gap_dv_da(draw):
     """Road-like values on a 1 mm (m/s, m/s^2) grid: gaps -100..500 m, dv +-60 m/s, da +-10 m/s^2."""
     n = draw(st.integers(1, 40))
-    grid = lambda lo, hi: hnp.arrays(np.float64, n, elements=st.integers(lo, hi).map(lambda i: i / 1000))
+    def grid(lo, hi):
+        return hnp.arrays(np.float64, n, elements=st.integers(lo, hi).map(lambda i: i / 1000))
     return draw(grid(-100_000, 500_000)), draw(grid(-60_000, 60_000)), draw(grid(-10_000, 10_000))
 
 

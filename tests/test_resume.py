@@ -12,11 +12,9 @@ the same seed: the run of the same name in ``make table1 PROFILE=smoke``
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 

@@ -370,7 +370,8 @@ SPEED_RATIO_RANGE = (0.8, 1.25)
 PIXEL_TOLERANCE = 3.0
 """Pixels a point may deviate from the file's one pixel-per-foot scale (plus 0.5 % of the image range)."""
 LATLON_TOLERANCE_DEG = 1e-3
-"""Degrees (about 100 m; lat/lon are not used by the processing) a centre may deviate from the file's one affine feet-to-lat/lon map."""
+"""Degrees (about 100 m; lat/lon are not used by the processing) a centre may deviate from the file's one
+affine feet-to-lat/lon map."""
 
 POINT_PAIRS = [(f"{a}X{'ft'}", f"{a}Y{'ft'}") for a in ("carCenter", "head", "tail")] + \
               [(f"boundingBox{i}Xft", f"boundingBox{i}Yft") for i in range(1, 5)]

@@ -58,14 +58,12 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import json
 import math
 import os
 import resource
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -156,7 +154,8 @@ WANDER_VEL_SD = 0.05             # its lateral-velocity sd (m/s): natural freque
 WANDER_DAMPING = 0.7             # damping ratio of the second-order wander process
 LATERAL_BIAS_SD_M = 0.10         # per-driver mean offset from the lane centre
 LC_RAMP = 0.50                   # lateral speed builds up (and dies down) over this share of a change
-LC_DURATION_SCALE = 1.46         # lane-change duration = scale x SUMO's W / maxSpeedLat x driver factor (1.38 x 3.75 / 3.54: the narrower real lanes)
+# lane-change duration = scale x SUMO's W / maxSpeedLat x driver factor (1.38 x 3.75 / 3.54: the narrower real lanes)
+LC_DURATION_SCALE = 1.46
 LC_DURATION_CV = 0.40            # per-driver lognormal factor, mean 1
 LC_DURATION_RANGE_S = (1.5, 13.0)
 ABORT_SHARE = 0.05               # aborted attempts per completed lane change
@@ -869,7 +868,8 @@ def settings(minutes: float, seed: int, sumo_seed: int) -> dict:
         "wander_sd_m": WANDER_SD_M, "wander_velocity_sd_ms": WANDER_VEL_SD, "wander_damping": WANDER_DAMPING,
         "lateral_bias_sd_m": LATERAL_BIAS_SD_M, "abort_share": ABORT_SHARE,
         "abort_amplitude_m": list(ABORT_AMPLITUDE_M),
-        "driver_variants": DRIVER_VARIANTS, "tau_median_factor": TAU_MEDIAN_FACTOR, "tau_log_sd": TAU_LOG_SD, "tau_range_s": list(TAU_RANGE_S),
+        "driver_variants": DRIVER_VARIANTS, "tau_median_factor": TAU_MEDIAN_FACTOR, "tau_log_sd": TAU_LOG_SD,
+        "tau_range_s": list(TAU_RANGE_S),
         "sigma_range": list(SIGMA_RANGE), "sigma_step_s": SIGMA_STEP_S,
         "accel_factor_range": list(ACCEL_FACTOR_RANGE),
         "bottleneck_offset_m": BOTTLENECK_OFFSET_M, "bottleneck_mean_gap_s": BOTTLENECK_MEAN_GAP_S,

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, io
+from replication import io
 from replication.errors import InputError
 from replication.experiments import plan, profiles, run
 from replication.experiments.tables import provenance_note, read_runs

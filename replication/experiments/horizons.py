@@ -174,7 +174,8 @@ def horizons_markdown(frame: pd.DataFrame, profile: profiles.Profile, labels: di
              "3 s) and FDE (at 3 s). " + (f"Mean ± sd over {n} folds; " if n > 1 else "One fold; ")
              + f"in brackets the 95 % bootstrap interval over the test vehicles ({profile.bootstrap} resamples). "
              "Every model and baseline is causal in its own operation; the inputs are those of Table 1 "
-             "(the paper's offline smoothing, docs/deviations.md). The IDM predicts the longitudinal position only: it is in the per-axis table alone.", ""]
+             "(the paper's offline smoothing, docs/deviations.md). The IDM predicts the longitudinal position only: "
+             "it is in the per-axis table alone.", ""]
     models = list(dict.fromkeys(frame["model"]))
     euclidean = [m for m in models if frame[(frame.model == m) & (frame.quantity == "ade")]["mean"].notna().any()]
     for split in profile.splits:

@@ -222,7 +222,8 @@ SMOKE = dataclasses.replace(
     tmmoe_kwargs=(("num_experts", 2), ("expert_units", 8), ("tcn_filters", 8), ("tower_units", 8)),
     lstm_kwargs=(("encoder_units", 8), ("tower_units", 8)))
 """A plumbing check, used by the tests: D = 6 s only, 2 folds, 2 epochs, at
-most 360 training windows (all test windows), 200 bootstrap resamples, toy widths (2 experts of 8 units, 8 TCN filters), Table 2 on
+most 360 training windows (all test windows), 200 bootstrap resamples, toy widths
+(2 experts of 8 units, 8 TCN filters), Table 2 on
 the vehicle split only: 12 model runs. Its numbers mean nothing; it exercises
 every path of ``make table1`` and ``make table2``.
 

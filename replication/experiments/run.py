@@ -382,5 +382,6 @@ def _train_and_write(args: argparse.Namespace) -> None:
     io.write_json(out, result)
     shutil.rmtree(files.partial, ignore_errors=True)
     t = result["test"]
-    print(f"run {out.stem}: {result['training']['epochs_run']} epochs ({result['training']['stopped']}), test acc {t['intent']['acc']:.4f}, "
+    print(f"run {out.stem}: {result['training']['epochs_run']} epochs ({result['training']['stopped']}), "
+          f"test acc {t['intent']['acc']:.4f}, "
           f"lon RMSE {t['lon']['rmse']:.3f} m, lat RMSE {t['lat']['rmse']:.3f} m [{wall:.1f} s]", flush=True)

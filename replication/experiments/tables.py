@@ -383,7 +383,8 @@ def table1_markdown(frame: pd.DataFrame, profile: profiles.Profile, notes: list[
     lines = [f"# Table 1: model performance comparison (profile `{profile.name}`)", "", _protocol_note(profile), ""]
     if notes:
         lines += list(notes) + [""]
-    header = "| Model | Task | " + " | ".join(f"{d} s {METRIC_LABEL[m]}" for d in durations for m in ("acc", "rmse", "mae")) + " |"
+    header = "| Model | Task | " + " | ".join(f"{d} s {METRIC_LABEL[m]}" for d in durations
+                                             for m in ("acc", "rmse", "mae")) + " |"
     for split in profile.splits:
         f = frame[frame.split == split]
         lines += [f"## {SPLIT_LABEL[split].capitalize()}", "", header,

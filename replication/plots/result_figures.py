@@ -16,7 +16,6 @@ import pandas as pd
 
 from replication import config
 from replication.errors import InputError
-from replication.experiments import metrics
 from replication.plots import inputs, style
 
 TASKS = ("intent", "lon", "lat")
@@ -338,7 +337,6 @@ def gate_weights(result: Path, data_dir: Path) -> tuple[dict[str, np.ndarray], n
     Returns:
         ``({task: (N, n_experts)}, intent_true (N,))``.
     """
-    import keras
 
     from replication.models import ScaledPredictor  # (also registers the custom layers)
 

@@ -128,7 +128,8 @@ def _source_line(source: dict) -> str:
             f"{f['file']}: {f['vehicles']} vehicles" + (f", location {f['location']}" if f.get("location") else "")
             for f in files) + f"), 10 Hz resampled linearly onto {source.get('resampled_to_hz')} Hz frames; "
             f"{source.get('duplicate_rows', 0)} repeated row(s) kept once; {source.get('mainline_lanes')} mainline "
-            f"lanes, lines from the Lane_ID medians (spacing {', '.join(f'{v:.2f}' for v in source.get('lane_spacing_m', []))} m).")
+            f"lanes, lines from the Lane_ID medians (spacing "
+            f"{', '.join(f'{v:.2f}' for v in source.get('lane_spacing_m', []))} m).")
     return f"Source: {source}"
 
 
@@ -328,13 +329,13 @@ def longitudinal(steps: pd.DataFrame) -> dict:
     win = pd.DataFrame({"car": car, "w": pos // WINDOW_STEPS, "v": v})
     sizes = win.groupby(["car", "w"])["v"].transform("size")
     sd6 = win[sizes == WINDOW_STEPS].groupby(["car", "w"])["v"].std(ddof=1)
-    f, l = _same_lane_pairs(steps)
+    f, lead = _same_lane_pairs(steps)
     s, length = steps["s"].to_numpy(float), steps["length"].to_numpy(float)
-    gap = s[l] - s[f] - 0.5 * (length[l] + length[f])
-    dv = v[f] - v[l]
-    da = a[f] - a[l]
+    gap = s[lead] - s[f] - 0.5 * (length[lead] + length[f])
+    dv = v[f] - v[lead]
+    da = a[f] - a[lead]
     vf = np.maximum(v[f], 0.1)
-    headway = (s[l] - s[f]) / vf
+    headway = (s[lead] - s[f]) / vf
     near = gap < 150.0
     ttc = ft.time_to_collision(gap, dv)
     mttc = ft.modified_time_to_collision(gap, dv, da)
@@ -435,11 +436,12 @@ def format_realism(r: dict) -> list[str]:
              "(sources: docs/surrogate.md). \"n/r\": no published figure was found for it.", "",
              "| quantity | this data | real data (source) |", "|---|---|---|",
              f"| lane keepers: in-lane lateral offset sd, pooled / within vehicle (m) | {_f(lk['offset_sd_m'])} / "
-             f"{_f(lk['offset_within_vehicle_sd_m'])} | n/r for drone data; on-road SDLP tests measure the within-drive sd (Verster & Roth 2011) |",
+             f"{_f(lk['offset_within_vehicle_sd_m'])} | n/r for drone data; on-road SDLP tests measure the "
+             "within-drive sd (Verster & Roth 2011) |",
              f"| lane keepers: lateral velocity sd (m/s) | {_f(lk['vlat_sd_ms'], 3)} | n/r |",
              f"| lane keepers: share of steps with abs(v_lat) > 0.1 m/s | {_f(lk['share_vlat_above_0_1'], 1, True)} | "
              "n/r (0.1 m/s is the literature LCD onset, paper refs 48, 49) |",
-             f"| lane-change duration, LCD start to end of lateral motion: mean / sd / min-max (s), n | "
+             "| lane-change duration, LCD start to end of lateral motion: mean / sd / min-max (s), n | "
              + (f"{_f(lcd['mean'])} / {_f(lcd['sd'])} / {_f(lcd['min'], 1)}-{_f(lcd['max'], 1)}, {lcd['n']}"
                 if lcd.get("n") else "n/a") + " | " + REFERENCES["lc_duration"] + " |",
              f"| aborted lane changes: n, share of attempts | {ab['n']}, {_f(ab['share_of_attempts'], 1, True)} | "

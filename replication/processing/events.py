@@ -43,8 +43,8 @@ import numpy as np
 import pandas as pd
 
 from replication import config
+from replication.datafiles import EVENT_COLUMNS  # noqa: F401  (the events.csv contract, named here too)
 from replication.errors import InputError
-from replication.datafiles import EVENT_COLUMNS  # the events.csv contract
 
 LCD_RULES = ("literature", "paper")
 ABORT_OFFSET_M = 0.75                         # peak excursion of an aborted attempt (about 3.5 wander sd)

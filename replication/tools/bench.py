@@ -32,7 +32,7 @@ absolute numbers are about 3x below idle ones):
       samples: D=3s from samples_3s.npz; D=6s from samples_6s.npz; D=9s from samples_9s.npz; epoch = 72% train + 8% validation; other D scaled linearly in T
 
 TensorFlow is imported inside :func:`command` only.
-"""
+"""  # noqa: E501 (the example output above is quoted as printed)
 
 from __future__ import annotations
 

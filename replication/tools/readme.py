@@ -72,7 +72,8 @@ RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
                   "baselines runs": "replication/experiments/baselines.py",
                   "rendered at": "replication/experiments/tables.py"}
 COMMIT = re.compile(r"`([0-9a-f]{7,40})`")
-PRODUCER = re.compile(r"(?P<kind>model runs|baselines runs|runs|rendered at|experiments run at) (?:of )?commit (?P<commits>(?:`[0-9a-f]{7,40}`"
+PRODUCER = re.compile(r"(?P<kind>model runs|baselines runs|runs|rendered at|experiments run at) (?:of )?commit "
+                      r"(?P<commits>(?:`[0-9a-f]{7,40}`"
                       r"(?:, )?)+)(?: \((?P<state>[^)]*)\))?")
 SNAPSHOT_DIR = Path("docs") / "results"
 BLOCK = re.compile(r"(<!-- generated from (?P<src>\S+) by `make readme` -->\n)(?P<body>.*?)(<!-- end of (?P=src) -->)",
