@@ -170,44 +170,63 @@ def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.
     return result
 
 
-def _check_args(args) -> None:
-    if args.stride < 1:
-        raise InputError(f"stride {args.stride} must be at least 1", column="--stride")
-    if args.lcd_stride < 1:
-        raise InputError(f"LCD stride {args.lcd_stride} must be at least 1", column="--lcd-stride")
-    if args.lane_keepers < 0:
-        raise InputError(f"--lane-keepers {args.lane_keepers} must not be negative", column="--lane-keepers")
-    bad = [d for d in args.durations if d < 1]
+def _check_settings(source: Path, fmt: str, stride: int, lcd_stride: int, lane_keepers: int, durations) -> None:
+    if stride < 1:
+        raise InputError(f"stride {stride} must be at least 1", column="--stride")
+    if lcd_stride < 1:
+        raise InputError(f"LCD stride {lcd_stride} must be at least 1", column="--lcd-stride")
+    if lane_keepers < 0:
+        raise InputError(f"--lane-keepers {lane_keepers} must not be negative", column="--lane-keepers")
+    bad = [d for d in durations if d < 1]
     if bad:
         raise InputError(f"input length {bad[0]} s must be a positive number of seconds", column="--durations")
-    source = Path(args.source)
     if not source.is_dir():
         raise InputError("source directory does not exist", path=source,
                          hint="run `tmmoe simulate --out DIR` or pass --source with trajectory files")
-    if getattr(args, "format", "auto") == "citysim" and not (source / "lane_markings.csv").is_file():
+    if fmt == "citysim" and not (source / "lane_markings.csv").is_file():
         raise InputError("lane_markings.csv is missing", path=source,
                          hint="put the site's lane markings (lineId,x_ft,y_ft) beside the trajectory files")
 
 
-def command(args) -> int:
-    _check_args(args)
-    source, data_dir = Path(args.source), Path(args.data_dir)
+def process(source: str | Path, data_dir: str | Path, *, fmt: str = "auto", location: str | None = None,
+            durations=config.INPUT_LENGTHS_S, stride: int = DEFAULT_STRIDE, lcd_stride: int = DEFAULT_LCD_STRIDE,
+            lcd_rule: str = "literature", lane_keepers: int = config.PAPER_NUMBERS["lane_keepers_sampled"],
+            implausible: str = "error", progress: bool = True) -> str:
+    """The paper's processing from a dataset folder to the files of ``data_dir`` (``tmmoe data``).
+
+    Reads ``source`` with its format's reader (:mod:`replication.data.sources`), validates everything
+    before writing anything, runs :func:`run_chain` and writes ``events.csv``, ``samples_{D}s.npz``,
+    ``samples_{D}s_causal.npz``, the figure data and the data report, each atomically.
+
+    Args:
+        source: the dataset folder (CitySim CSVs and ``lane_markings.csv``, highD or NGSIM files).
+        data_dir: where the outputs go.
+        fmt: ``auto`` or one of :data:`replication.data.sources.FORMATS`. location: NGSIM only.
+        durations, stride, lcd_stride, lcd_rule, lane_keepers: as :func:`run_chain`.
+        implausible: ``error`` or ``drop`` for a physically implausible vehicle.
+        progress: show the progress bar.
+
+    Returns:
+        The data report's Markdown text.
+    """
+    source, data_dir = Path(source), Path(data_dir)
+    durations = [int(d) for d in durations]
+    _check_settings(source, fmt, stride, lcd_stride, lane_keepers, durations)
     io.check_output_dir(data_dir, "--data-dir")
     io.check_output_files([data_dir / "events.csv", data_dir / "data_report.md", data_dir / "data_report.json",
-                           *[datafiles.samples_path(data_dir, d, inputs) for d in args.durations
+                           *[datafiles.samples_path(data_dir, d, inputs) for d in durations
                              for inputs in datafiles.INPUTS]])
     wall = time.perf_counter()
     t0 = time.perf_counter()
     # Every input is validated before anything is written: the files, their
     # plausibility, the lane reconstruction and every sample (the reader cache
     # is written only after all of that).
-    read = data_sources.read_source(source, getattr(args, "format", "auto"), cache_dir=data_dir / ".cache",
-                                    implausible=args.implausible, location=getattr(args, "location", None))
+    read = data_sources.read_source(source, fmt, cache_dir=data_dir / ".cache", implausible=implausible,
+                                    location=location)
     tracks, markings = read.tracks, read.markings
     read_s = time.perf_counter() - t0
-    result = run_chain(tracks, markings, durations=args.durations, stride=args.stride,
-                       lcd_stride=args.lcd_stride,
-                       lcd_rule=args.lcd_rule, lane_keepers=args.lane_keepers, progress=True,
+    result = run_chain(tracks, markings, durations=durations, stride=stride, lcd_stride=lcd_stride,
+                       lcd_rule=lcd_rule, lane_keepers=lane_keepers, progress=progress,
                        markings_path=read.markings_path)
     result.skipped["implausible"] = len(read.dropped)
     for d, arrays in result.samples.items():
@@ -229,10 +248,9 @@ def command(args) -> int:
                      "bytes": path.stat().st_size}
     timings = {"read": read_s, **result.timings, "write": time.perf_counter() - t0}
     timings["total"] = time.perf_counter() - wall
-    settings = {"source": str(source), "format": read.format, "stride": args.stride, "lcd_stride": args.lcd_stride,
-                "lcd_rule": args.lcd_rule,
-                "lane_keepers": args.lane_keepers, "durations": " ".join(map(str, args.durations)),
-                "seed": config.SEED, "features": len(result.feature_names), "implausible": args.implausible}
+    settings = {"source": str(source), "format": read.format, "stride": stride, "lcd_stride": lcd_stride,
+                "lcd_rule": lcd_rule, "lane_keepers": lane_keepers, "durations": " ".join(map(str, durations)),
+                "seed": config.SEED, "features": len(result.feature_names), "implausible": implausible}
     n_raw = tracks.groupby(["recording", "car_id"]).ngroups + len(read.dropped)
     stats = data_report.processing_stats(result.candidates, result.events, counts, result.road, settings,
                                          timings, n_raw, skipped=result.skipped, chain=result)
@@ -242,5 +260,12 @@ def command(args) -> int:
     if read.format != "citysim":
         stats["source"] = read.report
     raw_stats, raw_text = data_report.raw_section(tracks, result.road.segment_length)
-    print(data_report.write_report(data_dir, stats, raw_stats, raw_text))
+    return data_report.write_report(data_dir, stats, raw_stats, raw_text)
+
+
+def command(args) -> int:
+    """``tmmoe data``: parse, then :func:`process`."""
+    print(process(args.source, args.data_dir, fmt=args.format, location=args.location, durations=args.durations,
+                  stride=args.stride, lcd_stride=args.lcd_stride, lcd_rule=args.lcd_rule,
+                  lane_keepers=args.lane_keepers, implausible=args.implausible))
     return 0

@@ -127,13 +127,9 @@ class Run:
         """
         from replication.processing import pipeline
 
-        parser = argparse.ArgumentParser()
-        pipeline.configure_parser(parser)
         with tempfile.TemporaryDirectory(prefix="tmmoe-predict-") as tmp:
-            args = parser.parse_args(["--source", str(source), "--data-dir", tmp,
-                                      "--durations", str(self.duration)])
             with contextlib.redirect_stdout(sys.stderr):
-                pipeline.command(args)
+                print(pipeline.process(source, tmp, durations=[self.duration]))
             samples = datafiles.load_samples(datafiles.samples_path(tmp, self.duration, self.inputs))
             return self._frame(samples, self._windows(samples, source=Path(source)))
 
