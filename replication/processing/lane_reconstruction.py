@@ -28,9 +28,10 @@ Here, nothing is tied to one image:
    projected points, sorted along the road, are moving-averaged; line ``k`` is
    the smoothed line 0 translated by ``k * w``.
    The moving average is taken in its continuous form: a Gaussian-weighted
-   local-quadratic average of the projected points whose sd is the spacing of
-   the picked points along one line (the median over the carriageway's lines:
-   a window of +-1 sd holds about two picks of a typical line), evaluated every
+   local-quadratic average of the projected points whose sd is
+   :data:`BANDWIDTH_PER_SPACING` (1.5) times the spacing of the picked points
+   along one line (the median over the carriageway's lines: a window of +-1 sd
+   holds about three picks of a typical line), evaluated every
    :data:`GRID_STEP_M` metres and continued along its end tangents for
    :data:`EXTEND_M`. The reconstructed edge is a smooth curve (no kinks at the
    picked points, which would inject lateral velocity at fixed places), exact
