@@ -20,6 +20,29 @@ def test_render_reports_wall_time_commit_and_load():
     assert "FAILED (exit 2, see /tmp/x.log)" in fresh_clone.render({**m, "exit": 2})
 
 
+def _tables(root, lon="1.5037", provenance="Made from model runs of commit `abc`."):
+    root.mkdir(parents=True)
+    (root / "table1.csv").write_text(f"model,split,task,duration,rmse\nTMMOE,vehicle,lon,9,{lon}\nLSTM,vehicle,lon,9,1.36\n")
+    (root / "table1.md").write_text(f"# Table 1\n\n{provenance}\n\n| TMMOE | {lon} |\n")
+    return root
+
+
+def test_compare_finds_every_differing_cell_and_ignores_the_provenance_line(tmp_path):
+    here = _tables(tmp_path / "here")
+    same = _tables(tmp_path / "same" / "results", provenance="Made from model runs of commit `def`.")
+    rows = {r["file"]: r for r in fresh_clone.compare(same, here)}
+    assert rows["table1.csv"]["differences"] == [] and rows["table1.csv"]["size"] == 10
+    assert rows["table1.md"]["differences"] == []                 # only the commits differ
+    assert rows["horizons.csv"]["missing"] == "this checkout"
+    other = _tables(tmp_path / "other" / "results", lon="1.5651")
+    rows = {r["file"]: r for r in fresh_clone.compare(other, here)}
+    assert rows["table1.csv"]["differences"] == ["row 2, column 'rmse': '1.5651' against '1.5037'"]
+    assert rows["table1.md"]["differences"] == ["line 5: '| TMMOE | 1.5651 |' against '| TMMOE | 1.5037 |'"]
+    text = fresh_clone.render_comparison(fresh_clone.compare(other, here), tmp_path / "other", "1234567", "2026-12-17")
+    assert "| `table1.csv` | 10 cells | 1 |" in text and "0 of 8 files identical." in text
+    assert "- `table1.csv` row 2, column 'rmse': '1.5651' against '1.5037'" in text
+
+
 @pytest.mark.e2e
 def test_fresh_clone_times_a_target_in_a_clone_of_head(tmp_path):
     clone = tmp_path / "clone"

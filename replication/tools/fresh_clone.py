@@ -10,6 +10,14 @@ exit code, cores and load) atomically. The clone's log is ``--dir``.log.
 
     make fresh-clone                              # make table1 in /tmp/tmmoe-fresh, results/fresh_clone_table1.md
     tmmoe fresh-clone --dir /tmp/f --target test  # any target: results/fresh_clone_test.md
+    tmmoe fresh-clone --compare /tmp/f            # the clone's tables against this checkout's, cell by cell
+
+After a ``make table1`` that succeeded, and with ``--compare DIR`` for a clone
+made before, the clone's run tables are compared with this checkout's
+``results/`` (:data:`COMPARED`: every CSV cell by cell, every Markdown table
+line by line but its provenance line, which names the commits):
+``RESULTS/fresh_clone_comparison.md`` says which files are identical and lists
+the cells that differ.
 """
 
 from __future__ import annotations
@@ -56,6 +64,80 @@ def measure(target: str, clone_dir: Path, log_path: Path) -> dict:
             "date": datetime.date.today().isoformat(), "log": str(log_path)}
 
 
+COMPARED: tuple[str, ...] = ("table1.csv", "table1_claims.csv", "horizons.csv", "anticipation.csv",
+                              "anticipation_curve.csv", "table1.md", "horizons.md", "anticipation.md")
+"""The run tables ``make table1`` writes and the README quotes."""
+
+
+def _differences(a: Path, b: Path) -> tuple[int, list[str]]:
+    """How many cells (CSV) or lines (Markdown, the provenance line left out) ``a`` holds, and where ``b``
+    differs from it (one sentence each)."""
+    import pandas as pd
+
+    from replication.experiments.tables import PROVENANCE
+
+    if a.suffix == ".csv":
+        x = pd.read_csv(a, dtype=str, keep_default_na=False)
+        y = pd.read_csv(b, dtype=str, keep_default_na=False)
+        if list(x.columns) != list(y.columns) or x.shape != y.shape:
+            return x.size, [f"shape {y.shape} and columns {list(y.columns)[:4]}... against {x.shape}"]
+        out = []
+        for col in x.columns:
+            for i in (x[col] != y[col]).to_numpy().nonzero()[0]:
+                out.append(f"row {i + 2}, column '{col}': {y[col].iloc[i]!r} against {x[col].iloc[i]!r}")
+        return x.size, out
+    def lines(path):     # (1-based line number, text), the provenance line left out
+        return [(i + 1, ln) for i, ln in enumerate(path.read_text().splitlines()) if not ln.startswith(PROVENANCE)]
+
+    keep, other = lines(a), lines(b)
+    if len(keep) != len(other):
+        return len(keep), [f"{len(other)} lines against {len(keep)}"]
+    return len(keep), [f"line {n}: {o!r} against {k!r}" for (n, k), (_, o) in zip(keep, other) if k != o]
+
+
+def compare(clone_results: Path, results: Path) -> list[dict]:
+    """Each of :data:`COMPARED` in ``clone_results`` against ``results``: ``file``, ``size`` (cells or
+    lines), ``differences`` (sentences), ``missing`` (which side lacks it)."""
+    rows = []
+    for name in COMPARED:
+        a, b = results / name, clone_results / name
+        if not (a.is_file() and b.is_file()):
+            rows.append({"file": name, "size": 0, "differences": [],
+                         "missing": "this checkout" if not a.is_file() else "the clone"})
+            continue
+        size, diff = _differences(a, b)
+        rows.append({"file": name, "size": size, "differences": diff, "missing": None})
+    return rows
+
+
+def render_comparison(rows: list[dict], clone: Path, clone_commit: str | None, date: str) -> str:
+    same = [r for r in rows if r["missing"] is None and not r["differences"]]
+    lines = ["# A fresh clone's tables against this checkout's", "",
+             f"Compared by `tmmoe fresh-clone` on {date}: the run tables of the clone {clone}"
+             f"{f' (commit {clone_commit})' if clone_commit else ''} against this checkout's `results/`, every CSV "
+             "cell by cell and every Markdown table line by line (its provenance line, which names the commits, "
+             "left out).", "",
+             "| file | compared | differing |", "|---|---|---|"]
+    for r in rows:
+        unit = "lines" if r["file"].endswith(".md") else "cells"
+        what = (f"missing in {r['missing']}" if r["missing"] else
+                "none" if not r["differences"] else f"{len(r['differences'])}")
+        lines.append(f"| `{r['file']}` | {r['size']:,} {unit} | {what} |")
+    lines += ["", f"{len(same)} of {len(rows)} files identical."]
+    for r in rows:
+        for d in r["differences"][:10]:
+            lines.append(f"- `{r['file']}` {d}")
+    return "\n".join(lines) + "\n"
+
+
+def write_comparison(clone_dir: Path, results_dir: Path) -> tuple[Path, list[dict]]:
+    """:func:`compare` the clone's ``results/`` with ``results_dir``, written to ``fresh_clone_comparison.md``."""
+    commit = versions.git_output(clone_dir, "rev-parse", "--short", "HEAD")
+    rows = compare(clone_dir / "results", results_dir)
+    text = render_comparison(rows, clone_dir, commit, datetime.date.today().isoformat())
+    return io.write_text(results_dir / "fresh_clone_comparison.md", text), rows
+
+
 def render(m: dict) -> str:
     status = "succeeded" if m["exit"] == 0 else f"FAILED (exit {m['exit']}, see {m['log']})"
     load = ("n/a" if m["load_mean"] is None else
@@ -78,11 +160,21 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", default="table1", help="the make target (default table1)")
     parser.add_argument("--dir", type=Path, default=Path("/tmp/tmmoe-fresh"),
                         help="where to clone (must not exist; default /tmp/tmmoe-fresh)")
+    parser.add_argument("--compare", type=Path, default=None, metavar="CLONE",
+                        help="only compare the run tables of an earlier clone CLONE with this checkout's")
     parser.add_argument("--results-dir", type=Path, default=config.ROOT / "results",
                         help="where fresh_clone_TARGET.md goes (default results/ of this checkout)")
 
 
 def command(args: argparse.Namespace) -> int:
+    if args.compare is not None:
+        if not (args.compare / "results").is_dir():
+            raise InputError("holds no results/ directory", path=args.compare,
+                             hint="give the directory of a clone that ran `make table1`")
+        out, rows = write_comparison(args.compare, args.results_dir)
+        print(out.read_text())
+        print(f"fresh-clone: wrote {out}")
+        return 0 if all(r["missing"] is None and not r["differences"] for r in rows) else 1
     if args.dir.exists():
         raise InputError("already exists", path=args.dir, hint="choose another --dir or remove it")
     log_path = args.dir.with_name(args.dir.name + ".log")
@@ -91,4 +183,8 @@ def command(args: argparse.Namespace) -> int:
     out = io.write_text(args.results_dir / f"fresh_clone_{args.target}.md", text)
     print(text)
     print(f"fresh-clone: wrote {out}; the clone is {args.dir}")
+    if m["exit"] == 0 and args.target == "table1":
+        compared, _ = write_comparison(args.dir, args.results_dir)
+        print(compared.read_text())
+        print(f"fresh-clone: wrote {compared}")
     return 0 if m["exit"] == 0 else 1
