@@ -38,6 +38,7 @@ import sys
 import time
 from pathlib import Path
 
+from replication import datafiles
 from replication.errors import InputError
 from replication.experiments import lock, plan, profiles, status
 
@@ -250,9 +251,9 @@ def command(args: argparse.Namespace) -> int:
     if not specs:
         raise InputError("no run of the profile matches", column="--match", hint="see `tmmoe status` for the run names")
     for d in sorted({s.duration for s in specs}):
-        if not (data_dir / f"samples_{d}s.npz").exists():
-            raise InputError("samples file not found", path=data_dir / f"samples_{d}s.npz",
-                             hint=f"run `make data DATA_DIR={args.data_dir}` first")
+        path = datafiles.samples_path(data_dir, d, profile.inputs)
+        if not path.exists():
+            raise InputError("samples file not found", path=path, hint=f"run `make data DATA_DIR={args.data_dir}` first")
     todo = [s for s in specs if not s.path(results_dir).exists()]
     ray = None
     if args.engine == "ray":
