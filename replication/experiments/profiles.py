@@ -6,7 +6,7 @@ change versus the paper. Select one with ``PROFILE=...`` (make) or
 ``--profile`` (CLI).
 
     make table1 PROFILE=paper     # days on two CPU cores
-    make table1                   # PROFILE=fast, about 45 min including the data
+    make table1                   # PROFILE=fast, about 95 min from a fresh clone, data included (README)
     make table1 PROFILE=control   # one fast configuration trained 3x longer
     make table1 PROFILE=smoke     # <= 2 min, used by the tests
 
@@ -152,7 +152,7 @@ FAST = Profile(
     table2_splits=("vehicle",),
 )
 """The default of ``make table1``: the paper's models trained to convergence
-on two CPU cores (about 45 minutes from a fresh clone, data included).
+on two CPU cores (about 95 minutes from a fresh clone, data included: README, "make table1 from a fresh clone").
 
 Changes versus the paper (everything else is the paper's protocol, including
 the models' sizes and all three input lengths):
