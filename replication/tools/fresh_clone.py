@@ -86,6 +86,7 @@ def _differences(a: Path, b: Path) -> tuple[int, list[str]]:
             for i in (x[col] != y[col]).to_numpy().nonzero()[0]:
                 out.append(f"row {i + 2}, column '{col}': {y[col].iloc[i]!r} against {x[col].iloc[i]!r}")
         return x.size, out
+
     def lines(path):     # (1-based line number, text), the provenance line left out
         return [(i + 1, ln) for i, ln in enumerate(path.read_text().splitlines()) if not ln.startswith(PROVENANCE)]
 
@@ -130,12 +131,14 @@ def render_comparison(rows: list[dict], clone: Path, clone_commit: str | None, d
     return "\n".join(lines) + "\n"
 
 
-def write_comparison(clone_dir: Path, results_dir: Path) -> tuple[Path, list[dict]]:
-    """:func:`compare` the clone's ``results/`` with ``results_dir``, written to ``fresh_clone_comparison.md``."""
+def write_comparison(clone_dir: Path, results_dir: Path) -> tuple[Path, str, bool]:
+    """:func:`compare` the clone's ``results/`` with ``results_dir``, written to ``fresh_clone_comparison.md``:
+    the path, the text, and whether every file is there and identical."""
     commit = versions.git_output(clone_dir, "rev-parse", "--short", "HEAD")
     rows = compare(clone_dir / "results", results_dir)
     text = render_comparison(rows, clone_dir, commit, datetime.date.today().isoformat())
-    return io.write_text(results_dir / "fresh_clone_comparison.md", text), rows
+    same = all(r["missing"] is None and not r["differences"] for r in rows)
+    return io.write_text(results_dir / "fresh_clone_comparison.md", text), text, same
 
 
 def render(m: dict) -> str:
@@ -171,10 +174,10 @@ def command(args: argparse.Namespace) -> int:
         if not (args.compare / "results").is_dir():
             raise InputError("holds no results/ directory", path=args.compare,
                              hint="give the directory of a clone that ran `make table1`")
-        out, rows = write_comparison(args.compare, args.results_dir)
-        print(out.read_text())
+        out, text, same = write_comparison(args.compare, args.results_dir)
+        print(text)
         print(f"fresh-clone: wrote {out}")
-        return 0 if all(r["missing"] is None and not r["differences"] for r in rows) else 1
+        return 0 if same else 1
     if args.dir.exists():
         raise InputError("already exists", path=args.dir, hint="choose another --dir or remove it")
     log_path = args.dir.with_name(args.dir.name + ".log")
@@ -184,7 +187,7 @@ def command(args: argparse.Namespace) -> int:
     print(text)
     print(f"fresh-clone: wrote {out}; the clone is {args.dir}")
     if m["exit"] == 0 and args.target == "table1":
-        compared, _ = write_comparison(args.dir, args.results_dir)
-        print(compared.read_text())
+        compared, text, _ = write_comparison(args.dir, args.results_dir)
+        print(text)
         print(f"fresh-clone: wrote {compared}")
     return 0 if m["exit"] == 0 else 1
