@@ -219,7 +219,7 @@ tables: ## Table 1 and Table 2 (one parallel make)
 # Why ridge wins longitudinally (docs/diagnosis.md): its own small trainings on the Table 1 partition
 # (D = 6 s, vehicle split, fold 0), beside the Table 1 runs if they are there; minutes on two cores.
 DIAG_ARGS ?= --duration 6 --split vehicle --fold 0
-$(RESULTS_DIR)/diagnosis.md: $(STAMP) $(SAMPLES) replication/experiments/diagnosis.py
+$(RESULTS_DIR)/diagnosis.md: $(STAMP) $(PROFILE_SAMPLES) replication/experiments/diagnosis.py
 	$(TMMOE) diagnose --profile $(PROFILE) --data-dir $(DATA_DIR) --results-dir $(RESULTS_DIR) $(DIAG_ARGS)
 
 .PHONY: diagnosis

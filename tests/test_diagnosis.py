@@ -28,5 +28,19 @@ def test_every_experiment_runs_and_the_linear_toy_is_solved_by_the_linear_models
     md = (tmp_path / "results" / "diagnosis.md").read_text()
     assert md.startswith("# Diagnosis: the longitudinal gap to ridge (profile `smoke`, D = 3 s, vehicle split, fold 0)")
     assert "Made from experiments run at commit" in md and "| Ridge, whole window |" in md
+    assert "Inputs: the paper's processing" in md and "Not measured: TMMOE on all windows." in md
     assert np.isfinite(frame.wall_s).all()
     assert not list((tmp_path / "results" / "diagnosis" / "runs").glob("*.partial"))   # no training state left
+
+
+@pytest.mark.unit
+def test_the_report_names_the_inputs_of_its_profile():
+    """The causal twin's report says its inputs are causal and names the command for the paper's."""
+    from replication.experiments import profiles
+
+    frame = pd.DataFrame(columns=["experiment"])
+    paper = diagnosis.markdown(frame, profiles.get_profile("fast"), 6, "vehicle", 0, [])
+    causal = diagnosis.markdown(frame, profiles.get_profile("fast-causal"), 6, "vehicle", 0, [])
+    assert "Inputs: the paper's processing" in paper and "Inputs: causal" not in paper
+    assert "Inputs: causal" in causal and "`make diagnosis PROFILE=fast`" in causal
+    assert causal.startswith("# Diagnosis: the longitudinal gap to ridge (profile `fast-causal`")

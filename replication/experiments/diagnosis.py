@@ -27,9 +27,11 @@ difference to ridge on the last step:
 * for reference, the Table 1 runs of TMMOE and the LSTM at this (D, split,
   fold) when they are in ``RESULTS_DIR/runs``.
 
-Not measured here: the effect of causal inputs (the processing has no causal
-mode yet) and TMMOE on all windows (about 3.4 times the ``fast`` run's 20-50
-minutes on two cores).
+The profile chooses the inputs: ``--profile fast-causal`` runs the same
+experiments on causal inputs (``samples_{D}s_causal.npz``) beside that
+profile's Table 1 runs, so the two reports give the effect of the look-ahead
+on each. Not measured here: TMMOE on all windows (about 3.4 times the
+``fast`` run's 20-50 minutes on two cores).
 """
 
 from __future__ import annotations
@@ -224,7 +226,11 @@ def markdown(frame: pd.DataFrame, profile, duration: int, split: str, fold: int,
         wall = "--" if r.experiment.endswith("_run") else f"{r.wall_s:.0f}"
         lines.append(f"| {LABEL[r.experiment]} | {r.lon_rmse:.4f} [{r.lo:.4f}, {r.hi:.4f}] | {r.rmse_05s:.4f} | "
                      f"{r.rmse_3s:.4f} | {vs} | {fitted} | {wall} |")
-    lines += ["", "Not measured: causal inputs (the processing has no causal mode yet) and TMMOE on all windows.", ""]
+    inputs = ("Inputs: the paper's processing (centred smoothing, up to 0.43 s past the window end)."
+              if profile.inputs == "paper" else
+              "Inputs: causal (every input uses only frames up to the window end; the windows, labels and "
+              "targets are the paper's): `make diagnosis PROFILE=fast` gives the same experiments on the paper's.")
+    lines += ["", inputs, "", "Not measured: TMMOE on all windows.", ""]
     return "\n".join(lines)
 
 

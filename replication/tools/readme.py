@@ -36,7 +36,9 @@ from replication.errors import InputError
 
 DOCUMENTS = (Path("README.md"), Path("docs") / "convergence.md", Path("docs") / "diagnosis.md")
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
-              "results/control/convergence.md", "results/diagnosis.md")
+              "results/control/convergence.md", "results/diagnosis.md",
+              "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
+              "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md")
 """Generated sources made from trained runs: each names the commit of its runs."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
