@@ -148,14 +148,15 @@ RUNS_MK      := $(RESULTS_DIR)/.runs-$(PROFILE).mk
 # the table code (tables, horizons, anticipation, bootstrap) runs in no run, and the baselines'
 # own code (baselines, kalman, idm) in no model run.
 TABLE_CODE   := $(addprefix replication/experiments/,tables.py horizons.py anticipation.py bootstrap.py plan.py)
+LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table 1s, runs no step of a run
 SCHEDULING_CODE := replication/experiments/engine.py# schedules runs (Ray), runs no step of one
 ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
 BASELINE_CODE := $(addprefix replication/experiments/,baselines.py kalman.py idm.py)
 RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
-                $(filter-out $(TABLE_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE),$(wildcard replication/experiments/*.py))
+                $(filter-out $(TABLE_CODE) $(LOOKAHEAD_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE),$(wildcard replication/experiments/*.py))
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
-                diagnosis
+                diagnosis lookahead
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
 ENGINE       ?=
@@ -214,6 +215,17 @@ tables: ## Table 1 and Table 2 (one parallel make)
 	@$(call VERIFY_RUNS,)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
+
+# What the inputs' look-ahead is worth, per model: PROFILE's Table 1 against its causal twin's
+# (replication/experiments/lookahead.py), from both tables' saved predictions; never trains.
+CAUSAL_RESULTS_DIR ?= $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)-causal),$(SURROGATE_DIRS_$(PROFILE)-causal)))
+# (a missing table or run stops the command with the make command that makes it)
+$(RESULTS_DIR)/lookahead.csv $(RESULTS_DIR)/lookahead.md &: $(TABLE_DEPS) $(LOOKAHEAD_CODE) \
+                    $(wildcard $(RESULTS_DIR)/table1.md $(CAUSAL_RESULTS_DIR)/table1.md)
+	$(TMMOE) lookahead --profile $(PROFILE) --results-dir $(RESULTS_DIR) --causal-results-dir $(CAUSAL_RESULTS_DIR)
+
+.PHONY: lookahead
+lookahead: $(RESULTS_DIR)/lookahead.md ## PROFILE's Table 1 against PROFILE-causal's (after both make table1) -> RESULTS_DIR/lookahead.{csv,md}
 
 .PHONY: status
 # Why ridge wins longitudinally (docs/diagnosis.md): its own small trainings on the Table 1 partition

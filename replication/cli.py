@@ -29,7 +29,7 @@ from replication.serving import predict
 from replication.tools import bench, fresh_clone, readme
 from replication.data import lane_markings, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, diagnosis, engine, run, status, tables, verify
+from replication.experiments import baselines, diagnosis, engine, lookahead, run, status, tables, verify
 from replication.plots import convergence, make_figures
 from replication.processing import pipeline
 
@@ -56,6 +56,8 @@ COMMANDS: dict[str, Command] = {
                       "collect run results into Table 1"),
     "table2": Command(functools.partial(tables.configure_parser, table="table2"), tables.command,
                       "collect run results into Table 2"),
+    "lookahead": Command(lookahead.configure_parser, lookahead.command,
+                         "a profile's Table 1 against its causal twin's: what the inputs' look-ahead is worth"),
     "figures": Command(make_figures.configure_parser, make_figures.command,
                        "draw the paper's figures from saved data and results"),
     "bench": Command(bench.configure_parser, bench.command,

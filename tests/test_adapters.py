@@ -114,6 +114,73 @@ def write_ngsim_scene(out: Path, seconds=40.0, location="us-101"):
     pd.DataFrame(rows).to_csv(out / "trajectories-0750am-0805am.csv", index=False)
 
 
+def write_highd_traffic(out: Path, seconds=90.0, headway_s=3.0, seed=0, rate=25.0):
+    """A busier highD recording for ``make table1``: on both carriageways a car enters each lane every
+    ``headway_s`` (each lane at its own speed), and every third car changes to a neighbouring lane (left
+    or right, as the lanes allow) over 4 s, 6-8 s after it enters."""
+    out.mkdir(parents=True, exist_ok=True)
+    gen = np.random.default_rng(seed)
+    frames = np.arange(1, int(seconds * rate) + 1)
+    t = frames / rate
+    rows, meta, vid = [], [], 0
+    for lines, direction in ((HIGHD_LOWER, 2), (HIGHD_UPPER, 1)):
+        for lane in range(3):
+            v = 23.0 + 2.0 * lane
+            for t_in in np.arange(0.0, seconds - 18.0, headway_s) + gen.uniform(0, 1, 1):
+                vid += 1
+                y0 = lane_centre(lines, lane)
+                dy, t0 = 0.0, 0.0
+                if vid % 3 == 0:
+                    to = lane + (1 if lane == 0 else -1 if lane == 2 else int(gen.choice([-1, 1])))
+                    dy, t0 = lane_centre(lines, to) - y0, t_in + gen.uniform(6.0, 8.0)
+
+                def y_centre(tt, t0=t0, y0=y0, dy=dy):
+                    return lateral(tt, t0, 4.0, y0, dy)
+                tracks, info = highd_vehicle(vid, t, frames, -v * t_in, v, y_centre, direction)
+                rows += tracks
+                meta.append(info)
+    pd.DataFrame(rows).to_csv(out / "01_tracks.csv", index=False)
+    pd.DataFrame(meta).to_csv(out / "01_tracksMeta.csv", index=False)
+    recording = {"id": 1, "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
+                 "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
+                 "totalDrivenTime": 0.0, "numVehicles": vid, "numCars": vid, "numTrucks": 0,
+                 "upperLaneMarkings": ";".join(map(str, HIGHD_UPPER)),
+                 "lowerLaneMarkings": ";".join(map(str, HIGHD_LOWER))}
+    pd.DataFrame([recording]).to_csv(out / "01_recordingMeta.csv", index=False)
+
+
+def write_ngsim_traffic(out: Path, seconds=90.0, headway_s=3.0, seed=0, location="us-101"):
+    """A busier NGSIM file for ``make table1``: a car enters each of the five lanes every ``headway_s``
+    (each lane at its own speed), and every third car changes to a neighbouring lane over 4 s, 3-6 s after
+    it enters."""
+    out.mkdir(parents=True, exist_ok=True)
+    gen = np.random.default_rng(seed)
+    frame = np.arange(1000, 1000 + int(seconds * 10))
+    t = (frame - frame[0]) / 10.0
+    rows, vid = [], 0
+    for lane in range(1, 6):
+        v = 62.0 + 4.0 * lane                                   # ft/s
+        for t_in in np.arange(0.0, seconds - 25.0, headway_s) + gen.uniform(0, 1, 1):
+            vid += 1
+            x0 = (lane - 0.5) * NGSIM_LANE_FT
+            if vid % 3 == 0:
+                to = lane + (1 if lane == 1 else -1 if lane == 5 else int(gen.choice([-1, 1])))
+                local_x = lateral(t, t_in + gen.uniform(3.0, 6.0), 4.0, x0, (to - lane) * NGSIM_LANE_FT)
+            else:
+                local_x = np.full_like(t, x0)
+            local_y = v * (t - t_in)
+            seen = (local_y > 0) & (local_y < 2100)
+            rows += [{"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(seen.sum()),
+                      "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(local_x[k], 3),
+                      "Local_Y": round(local_y[k], 3), "Global_X": 6451000.0, "Global_Y": 1873000.0,
+                      "v_length": 15.0, "v_Width": 6.0, "v_Class": 2, "v_Vel": v, "v_Acc": 0.0,
+                      "Lane_ID": ngsim_lane(local_x[k]), "O_Zone": 0, "D_Zone": 0, "Int_ID": 0, "Section_ID": 0,
+                      "Direction": 2, "Movement": 1, "Preceding": 0, "Following": 0, "Space_Headway": 0.0,
+                      "Time_Headway": 0.0, "Location": location}
+                     for k in np.flatnonzero(seen)]
+    pd.DataFrame(rows).to_csv(out / "trajectories-0750am-0805am.csv", index=False)
+
+
 HIGHD_CROSSING_S = 12.0      # the highD lane changer's centre crosses the line (cosine from 10 s over 4 s)
 NGSIM_CROSSING_S = 114.0     # the NGSIM one: frames from 1000 (100 s), cosine from 112 s over 4 s
 
@@ -274,3 +341,30 @@ def test_tmmoe_data_on_each_format_writes_samples_and_names_the_source(scenes, t
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "row 4" in err[0] and "the value is missing" in err[0], err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+@pytest.mark.parametrize("fmt", ["highd", "ngsim"])
+def test_make_table1_runs_end_to_end_on_each_format(tmp_path, fmt):
+    """``make table1 PROFILE=smoke SOURCE_FORMAT=fmt SOURCE_DIR=...`` on a busier scene of the format: the
+    data step reads it through its adapter, and every run, baseline and table of the smoke profile follows."""
+    import os
+    import subprocess
+
+    src = tmp_path / fmt
+    (write_highd_traffic if fmt == "highd" else write_ngsim_traffic)(src)
+    data, results = tmp_path / "data", tmp_path / "results"
+    proc = subprocess.run(["make", "--no-print-directory", "-j", "2", "table1", "PROFILE=smoke", f"SOURCE_FORMAT={fmt}",
+                           f"SOURCE_DIR={src}", f"DATA_DIR={data}", f"RESULTS_DIR={results}"],
+                          cwd=config.ROOT, capture_output=True, text=True,
+                          env={**os.environ, "TF_CPP_MIN_LOG_LEVEL": "3"})
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    assert f"format={fmt}" in (data / "data_report.md").read_text()
+    events = pd.read_csv(data / "events.csv")
+    assert {"LK", "LCL", "LCR"} <= set(events["intention"])
+    table = (results / "table1.md").read_text()
+    assert "# Table 1: model performance comparison (profile `smoke`)" in table and "| IDM car following |" in table
+    for name in ("table1.csv", "horizons.md", "anticipation.md"):
+        assert (results / name).is_file()
+    assert len(list((results / "runs").glob("*_f[01].json"))) == 12      # 8 model runs, 4 baselines runs

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -144,3 +145,25 @@ def test_make_table1_smoke_causal_trains_on_the_causal_inputs(tmp_path_factory, 
             assert set(r["training"]["sigmas"]) == {"intent", "lon", "lat", "within_tolerance"}
             with np.load(path.with_name(path.stem + ".predictions.npz")) as z:
                 assert z["val_intent_prob"].shape == (r["data"]["n_val"], 3)
+    # what the look-ahead is worth: the smoke Table 1 (paper inputs) against this one, cell by cell
+    from replication.experiments import lookahead, profiles
+
+    out = tmp_path / "lookahead"
+    out.mkdir()
+    args = argparse.Namespace(profile="smoke", results_dir=v["RESULTS_DIR"], causal_results_dir=str(results),
+                              out_dir=str(out))
+    assert lookahead.command(args) == 0
+    frame = pd.read_csv(out / "lookahead.csv")
+    smoke = profiles.get_profile("smoke")
+    cells = lookahead._cells(smoke)
+    assert len(frame) == len(smoke.splits) * len(smoke.durations) * len(cells)
+    assert set(frame.verdict) <= {"better", "worse", "not resolved"}
+    assert np.allclose(frame["diff"], frame.causal - frame.paper, atol=2e-4)
+    assert ((frame.lo <= frame["diff"] + 1e-4) & (frame["diff"] <= frame.hi + 1e-4)).all()
+    md = (out / "lookahead.md").read_text()
+    assert md.startswith("# What the look-ahead is worth: profile `smoke` against `smoke-causal`")
+    assert "Made from model runs of commit" in md and "| TMMOE | Inte Acc |" in md
+    plan_text = subprocess.run(["make", "-n", "--no-print-directory", "lookahead", "PROFILE=smoke",
+                                f"STAMP={v['STAMP']}"], cwd=config.ROOT, capture_output=True, text=True).stdout
+    assert "--causal-results-dir results/smoke-causal" in plan_text
+

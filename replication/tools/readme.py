@@ -38,7 +38,7 @@ DOCUMENTS = (Path("README.md"), Path("docs") / "convergence.md", Path("docs") / 
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
-              "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md")
+              "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md")
 """Generated sources made from trained runs: each names the commit of its runs."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
@@ -54,7 +54,8 @@ RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
 """Git pathspec of the code whose change changes a result: data, processing, models, the protocol,
 the package's dependencies; not the figures, the tooling, serving or scheduling."""
 TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/horizons.py",
-              "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py")
+              "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py",
+              "replication/experiments/lookahead.py")
 """Modules that only read finished runs and render tables: no run imports them."""
 ANALYSIS_ONLY = ("replication/experiments/diagnosis.py",)
 """Experiments beside the protocol (docs/diagnosis.md): no run of a table imports them."""
