@@ -124,6 +124,20 @@ def test_capped_runs_are_named(results):
     assert f"{spec.name} (30 epochs, 2880 updates)" in notes[1]
 
 
+def test_a_task_whose_training_loss_rounds_to_zero_has_no_sigma_ratio(results):
+    """A run whose intention fits its training windows exactly (loss 0 at 6 decimals): no ratio, named n/a."""
+    spec = plan.table1_runs(P)[0]
+    r = json.loads(spec.path(results).read_text())
+    fine = {"ratio": 1.01, "sigma2": 0.05, "stationary": 0.0495}
+    r["training"]["sigmas"] = {"intent": {"ratio": None, "sigma2": 1e-06, "stationary": 0.0}, "lon": fine,
+                               "lat": fine, "within_tolerance": False}
+    spec.path(results).write_text(json.dumps(r))
+    specs = plan.table1_runs(P)
+    note = next(n for n in tables.training_notes(tables.read_runs(specs, results, P), specs) if "sigmas" in n)
+    assert f"{spec.name} (intent n/a, lon 1.01, lat 1.01)" in note
+    assert "n/a (1 task(s)): the stationary value rounds to 0" in note
+
+
 def test_table2_removal_verdicts(results):
     f = tables.table2_frame(P, results)
     assert _get(f, split="random", removed="coupling", task="intent", metric="acc")["paper"] == 0.9157

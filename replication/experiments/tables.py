@@ -331,13 +331,21 @@ def training_notes(runs: dict[str, dict], specs: list[plan.RunSpec]) -> list[str
         lines.append("Stopped on the epoch cap, not on a plateau: " + ", ".join(capped) + ".")
     checked = {name: t["sigmas"] for name, t in stops.items() if "sigmas" in t}
     if checked:
-        off = [f"{name} (" + ", ".join(f"{task} {c[task]['ratio']:.2f}" for task in ("intent", "lon", "lat")) + ")"
+        def ratio(c: dict, task: str) -> str:     # None: the task's training loss rounds to 0
+            return "n/a" if c[task]["ratio"] is None else f"{c[task]['ratio']:.2f}"
+
+        off = [f"{name} (" + ", ".join(f"{task} {ratio(c, task)}" for task in ("intent", "lon", "lat")) + ")"
                for name, c in checked.items() if not c["within_tolerance"]]
-        ratios = [c[task]["ratio"] for c in checked.values() for task in ("intent", "lon", "lat")]
+        ratios = [c[task]["ratio"] for c in checked.values() for task in ("intent", "lon", "lat")
+                  if c[task]["ratio"] is not None]
+        span = f"{min(ratios):.2f}-{max(ratios):.2f}" if ratios else "n/a"
+        zero = sum(c[task]["ratio"] is None for c in checked.values() for task in ("intent", "lon", "lat"))
         lines.append(f"Eq. 16's sigmas at the reported epoch: sigma^2 over its stationary value (the task's "
-                     f"training loss, twice it for the intention) {min(ratios):.2f}-{max(ratios):.2f} over "
+                     f"training loss, twice it for the intention) {span} over "
                      f"{len(checked)} run(s); " + (f"{len(checked) - len(off)} within 25 %, not: " + ", ".join(off)
-                                                   if off else "all within 25 %") + ".")
+                                                   if off else "all within 25 %") + "."
+                     + (f" n/a ({zero} task(s)): the stationary value rounds to 0 (the task's training loss at "
+                        "that epoch is 0 to six decimals), so no ratio exists." if zero else ""))
     return lines
 
 
