@@ -1,7 +1,7 @@
 # tmmoe-replication: every table and figure from one DAG of file targets.
 #
 #   make table1            Table 1 on the embedded SUMO surrogate (PROFILE=fast)
-#   make test              the test suite (make test-unit: the in-process unit tests, 75-100 s)
+#   make test              the test suite (make test-unit: the in-process unit tests, about 2 minutes)
 #   make help              all targets
 #
 # Variables: PROFILE=smoke|fast|paper (default fast), DATA_DIR, CITYSIM_DIR
