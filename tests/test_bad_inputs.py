@@ -972,16 +972,6 @@ def _scene(fmt: str, base: Path) -> Path:
     return d
 
 
-def _set_cell(path: Path, line: int, column: str, value: str) -> None:
-    """Set ``column`` of the 1-based ``line`` of a CSV without quotes (highD, NGSIM) to ``value``."""
-    lines = path.read_text().splitlines()
-    header = lines[0].split(",")
-    cells = lines[line - 1].split(",")
-    cells[header.index(column)] = value
-    lines[line - 1] = ",".join(cells)
-    path.write_text("\n".join(lines) + "\n")
-
-
 @pytest.mark.e2e
 @pytest.mark.parametrize("file,column,value,needles", [
     ("01_tracks.csv", "x", "fast", ("01_tracks.csv: row 6, column 'x'", "'fast' is not a finite number")),
@@ -992,7 +982,7 @@ def _set_cell(path: Path, line: int, column: str, value: str) -> None:
 ])
 def test_a_bad_highd_file(tmp_path, file, column, value, needles):
     src = _scene("highd", tmp_path)
-    _set_cell(src / file, 6 if file == "01_tracks.csv" else 2, column, value)
+    _set_field(src / file, 6 if file == "01_tracks.csv" else 2, column, value)
     run_data(src, tmp_path / "out", str(src / file), *needles)
 
 
@@ -1012,7 +1002,7 @@ def test_a_highd_file_without_a_column(tmp_path):
 def test_a_bad_ngsim_file(tmp_path, column, value, needles):
     src = _scene("ngsim", tmp_path)
     path = next(src.glob("*.csv"))
-    _set_cell(path, 6, column, value)
+    _set_field(path, 6, column, value)
     run_data(src, tmp_path / "out", str(path), *needles)
 
 
