@@ -56,6 +56,16 @@ def highd_vehicle(vid, t, frames, s0, v, y_centre, direction, length=4.6, width=
     return tracks, meta
 
 
+def write_highd_recording(out: Path, rid: str, rate: float, seconds: float, n_vehicles: int) -> None:
+    """``{rid}_recordingMeta.csv``: the recording's rate and duration and the lines of both carriageways."""
+    recording = {"id": int(rid), "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
+                 "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
+                 "totalDrivenTime": 0.0, "numVehicles": n_vehicles, "numCars": n_vehicles, "numTrucks": 0,
+                 "upperLaneMarkings": ";".join(map(str, HIGHD_UPPER)),
+                 "lowerLaneMarkings": ";".join(map(str, HIGHD_LOWER))}
+    pd.DataFrame([recording]).to_csv(out / f"{rid}_recordingMeta.csv", index=False)
+
+
 def write_highd_scene(out: Path, rid="01", rate=25.0, seconds=30.0):
     """Recording ``rid``: three lane keepers per lane on both carriageways, and one vehicle of the lower
     carriageway that changes from its middle lane to the lane above it (the driver's left) from 10 s
@@ -78,16 +88,24 @@ def write_highd_scene(out: Path, rid="01", rate=25.0, seconds=30.0):
         meta.append(info)
     pd.DataFrame(rows).to_csv(out / f"{rid}_tracks.csv", index=False)
     pd.DataFrame(meta).to_csv(out / f"{rid}_tracksMeta.csv", index=False)
-    recording = {"id": int(rid), "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
-                 "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
-                 "totalDrivenTime": 0.0, "numVehicles": len(cars), "numCars": len(cars), "numTrucks": 0,
-                 "upperLaneMarkings": ";".join(map(str, HIGHD_UPPER)),
-                 "lowerLaneMarkings": ";".join(map(str, HIGHD_LOWER))}
-    pd.DataFrame([recording]).to_csv(out / f"{rid}_recordingMeta.csv", index=False)
+    write_highd_recording(out, rid, rate, seconds, len(cars))
 
 
 def ngsim_lane(local_x_ft):
     return min(5, max(1, int(local_x_ft // NGSIM_LANE_FT) + 1))
+
+
+def ngsim_rows(vid, frame, local_x, local_y, v, location) -> list[dict]:
+    """The NGSIM rows of one vehicle (``Local_X``/``Local_Y`` in ft, ``v`` in ft/s) while it is on the
+    2,100 ft segment."""
+    seen = (local_y > 0) & (local_y < 2100)
+    return [{"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(seen.sum()),
+             "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(local_x[k], 3),
+             "Local_Y": round(local_y[k], 3), "Global_X": 6451000.0, "Global_Y": 1873000.0, "v_length": 15.0,
+             "v_Width": 6.0, "v_Class": 2, "v_Vel": v, "v_Acc": 0.0, "Lane_ID": ngsim_lane(local_x[k]),
+             "O_Zone": 0, "D_Zone": 0, "Int_ID": 0, "Section_ID": 0, "Direction": 2, "Movement": 1,
+             "Preceding": 0, "Following": 0, "Space_Headway": 0.0, "Time_Headway": 0.0, "Location": location}
+            for k in np.flatnonzero(seen)]
 
 
 def write_ngsim_scene(out: Path, seconds=40.0, location="us-101"):
@@ -102,15 +120,7 @@ def write_ngsim_scene(out: Path, seconds=40.0, location="us-101"):
     cars.append((100.0, 75.0, lateral(t, 12.0, 4.0, 2.5 * NGSIM_LANE_FT, NGSIM_LANE_FT)))
     rows = []
     for vid, (y0, v, local_x) in enumerate(cars, start=1):
-        local_y = y0 + v * t                      # the front centre, ft
-        seen = (local_y > 0) & (local_y < 2100)
-        rows += [{"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(seen.sum()),
-                  "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(local_x[k], 3),
-                  "Local_Y": round(local_y[k], 3), "Global_X": 6451000.0, "Global_Y": 1873000.0, "v_length": 15.0,
-                  "v_Width": 6.0, "v_Class": 2, "v_Vel": v, "v_Acc": 0.0, "Lane_ID": ngsim_lane(local_x[k]),
-                  "O_Zone": 0, "D_Zone": 0, "Int_ID": 0, "Section_ID": 0, "Direction": 2, "Movement": 1,
-                  "Preceding": 0, "Following": 0, "Space_Headway": 0.0, "Time_Headway": 0.0, "Location": location}
-                 for k in np.flatnonzero(seen)]
+        rows += ngsim_rows(vid, frame, local_x, y0 + v * t, v, location)    # Local_Y: the front centre, ft
     pd.DataFrame(rows).to_csv(out / "trajectories-0750am-0805am.csv", index=False)
 
 
@@ -141,12 +151,7 @@ def write_highd_traffic(out: Path, seconds=90.0, headway_s=3.0, seed=0, rate=25.
                 meta.append(info)
     pd.DataFrame(rows).to_csv(out / "01_tracks.csv", index=False)
     pd.DataFrame(meta).to_csv(out / "01_tracksMeta.csv", index=False)
-    recording = {"id": 1, "frameRate": int(rate), "locationId": 2, "speedLimit": -1, "month": "09.2017",
-                 "weekDay": "Tue", "startTime": "08:38", "duration": seconds, "totalDrivenDistance": 0.0,
-                 "totalDrivenTime": 0.0, "numVehicles": vid, "numCars": vid, "numTrucks": 0,
-                 "upperLaneMarkings": ";".join(map(str, HIGHD_UPPER)),
-                 "lowerLaneMarkings": ";".join(map(str, HIGHD_LOWER))}
-    pd.DataFrame([recording]).to_csv(out / "01_recordingMeta.csv", index=False)
+    write_highd_recording(out, "01", rate, seconds, vid)
 
 
 def write_ngsim_traffic(out: Path, seconds=90.0, headway_s=3.0, seed=0, location="us-101"):
@@ -168,16 +173,7 @@ def write_ngsim_traffic(out: Path, seconds=90.0, headway_s=3.0, seed=0, location
                 local_x = lateral(t, t_in + gen.uniform(3.0, 6.0), 4.0, x0, (to - lane) * NGSIM_LANE_FT)
             else:
                 local_x = np.full_like(t, x0)
-            local_y = v * (t - t_in)
-            seen = (local_y > 0) & (local_y < 2100)
-            rows += [{"Vehicle_ID": vid, "Frame_ID": int(frame[k]), "Total_Frames": int(seen.sum()),
-                      "Global_Time": 1118846980200 + int(frame[k]) * 100, "Local_X": round(local_x[k], 3),
-                      "Local_Y": round(local_y[k], 3), "Global_X": 6451000.0, "Global_Y": 1873000.0,
-                      "v_length": 15.0, "v_Width": 6.0, "v_Class": 2, "v_Vel": v, "v_Acc": 0.0,
-                      "Lane_ID": ngsim_lane(local_x[k]), "O_Zone": 0, "D_Zone": 0, "Int_ID": 0, "Section_ID": 0,
-                      "Direction": 2, "Movement": 1, "Preceding": 0, "Following": 0, "Space_Headway": 0.0,
-                      "Time_Headway": 0.0, "Location": location}
-                     for k in np.flatnonzero(seen)]
+            rows += ngsim_rows(vid, frame, local_x, v * (t - t_in), v, location)
     pd.DataFrame(rows).to_csv(out / "trajectories-0750am-0805am.csv", index=False)
 
 
