@@ -111,7 +111,7 @@ SIGNATURE    = printf 'source %s\nsettings %s\n' "$$(cd -- '$(SOURCE_DIR)' 2>/de
 .PHONY: surrogate data FORCE
 surrogate: $(SURROGATE)/.done ## simulate the SUMO FreewayB surrogate (SIM_MINUTES, default 60)
 
-$(SURROGATE)/.done: $(STAMP) replication/data/surrogate.py replication/data/freeway_b.py \
+$(SURROGATE)/.done: $(STAMP) $(wildcard replication/data/surrogate/*.py) replication/data/freeway_b.py \
                    replication/data/citysim_lanes/FreewayBLanes.npy replication/data/lane_markings.py \
                    replication/processing/lane_reconstruction.py
 	$(TMMOE) simulate --out $(SURROGATE) --minutes $(SIM_MINUTES)
