@@ -12,19 +12,24 @@
 #
 # The DAG, step by step (each step's command, what it reads -> what it writes):
 #
-#   surrogate  tmmoe simulate       replication/data/{surrogate,freeway_b}.py -> data/surrogate/*.csv,
+#   surrogate  tmmoe simulate       replication/data/surrogate/, freeway_b.py -> data/surrogate/*.csv,
 #                                   lane_markings.csv (or CITYSIM_DIR: real CitySim files, read unchanged)
-#   data       tmmoe data           the source CSVs -> DATA_DIR/samples_{3,6,9}s.npz, events.csv,
-#                                   road.json, figure_vehicles.npz, data_report.{md,json}
+#   data       tmmoe data           the source CSVs -> DATA_DIR/samples_{3,6,9}s{,_causal}.npz, events.csv,
+#                                   road.json, figure_vehicles.npz, data_report.{md,json}; remade when
+#                                   DATA_DIR/.source changes (replication/processing/signature.py)
 #   runs       tmmoe run            samples_{D}s.npz -> RESULTS_DIR/runs/{model}_{D}s_{split}_f{K}.json
 #                                   (+ .keras, .predictions.npz, .history.json, .timing.json); the run
-#                                   list comes from `make plan` (replication/experiments/plan.py)
+#                                   list comes from `make plan` (replication/scheduling/plan.py)
 #   baselines  tmmoe baselines      samples_{D}s.npz -> RESULTS_DIR/runs/baselines_{D}s_{split}_f{K}.json
 #   table1     tmmoe table1         the runs (+ the data, for the anticipation) -> RESULTS_DIR/table1.*,
 #                                   horizons.*, anticipation.*
 #   table2     tmmoe table2         the Table 2 runs -> RESULTS_DIR/table2.{csv,md}
 #   figures    tmmoe figures        the data and the runs -> FIGURES_DIR/fig*.{png,pdf} (never trains)
+#   lookahead  tmmoe lookahead      a profile's Table 1 and its causal twin's -> RESULTS_DIR/lookahead.*
+#   diagnosis  tmmoe diagnose       samples_6s.npz (+ the Table 1 runs) -> RESULTS_DIR/diagnosis.*
 #   readme     tmmoe readme         results/*.md, data/data_report.md -> README.md, docs/results/
+#   equivalence tmmoe equivalence   commit OLD and HEAD, each cloned and its smoke pipeline run ->
+#                                   docs/equivalence/OLD-HEAD.md when no output differs
 #
 # A run depends on its samples file and on the code it executes (RUN_DEPS); the tables and the
 # figures on the run files and their own code, so editing a table or a figure redraws it without
@@ -50,8 +55,8 @@ CITYSIM_DIR := $(SOURCE_DIR)
 endif
 # DATA_DIR, RESULTS_DIR, FIGURES_DIR and SIM_MINUTES of PROFILE (real data get
 # their own outputs, never mixed with the surrogate's): decided by the profile,
-# in replication/experiments/profiles.py, which generates this fragment
-include replication/experiments/profiles.mk
+# in replication/profiles.py, which generates this fragment
+include replication/profiles.mk
 # make cannot name a file with a space (or tab) in its path as a target: a directory
 # variable holding one is refused before anything runs. CITYSIM_DIR may hold spaces
 # (it is only ever quoted, never a target).
@@ -102,18 +107,19 @@ SAMPLES_CAUSAL := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s_causal.npz)
 PROFILE_SAMPLES := $(if $(filter %-causal,$(PROFILE)),$(SAMPLES_CAUSAL),$(SAMPLES))
 DATA_SIG    := $(DATA_DIR)/.source
 DATA_CODE   := $(wildcard replication/processing/*.py) replication/data/citysim.py replication/data/lane_markings.py \
-               replication/data/sources.py replication/data/highd.py replication/data/ngsim.py
-SIGNATURE    = printf 'source %s\nsettings %s\n' "$$(cd -- '$(SOURCE_DIR)' 2>/dev/null && pwd -P || echo '$(SOURCE_DIR) (absent)')" '--format $(SOURCE_FORMAT) $(DATA_ARGS)'; \
-               (cd -- '$(SOURCE_DIR)' 2>/dev/null && find -L . -maxdepth 1 -name '*.csv' -printf 'file %P %s %T@\n' | LC_ALL=C sort); \
-               for f in $(notdir $(SAMPLES) $(SAMPLES_CAUSAL)) events.csv data_report.json; do \
-                 test -f '$(DATA_DIR)'/"$$f" || echo "missing $$f"; done
+               replication/data/line_fit.py replication/data/plausibility.py \
+               replication/data/sources.py replication/data/formats.py replication/data/highd.py replication/data/ngsim.py
+# what DATA_DIR was made from (replication/processing/signature.py): the source folder, the settings,
+# each source CSV's size and time, the outputs missing; the data are remade when it changes
+SIGNATURE    = $(PY) -m replication.processing.signature --source '$(SOURCE_DIR)' --data-dir '$(DATA_DIR)' \
+               --settings='--format $(SOURCE_FORMAT) $(DATA_ARGS)'
 
 .PHONY: surrogate data FORCE
 surrogate: $(SURROGATE)/.done ## simulate the SUMO FreewayB surrogate (SIM_MINUTES, default 60)
 
 $(SURROGATE)/.done: $(STAMP) $(wildcard replication/data/surrogate/*.py) replication/data/freeway_b.py \
                    replication/data/citysim_lanes/FreewayBLanes.npy replication/data/lane_markings.py \
-                   replication/processing/lane_reconstruction.py
+                   replication/data/line_fit.py
 	$(TMMOE) simulate --out $(SURROGATE) --minutes $(SIM_MINUTES)
 	touch $@
 
@@ -123,7 +129,7 @@ data: $(DATA_DIR)/.done ## events.csv, samples_{3,6,9}s.npz and the data report 
 # input leaves nothing). A .done made before this record existed (or given by
 # hand with ready-made samples) is trusted once: the record is started with
 # its time, and from then on every change counts.
-$(DATA_SIG): FORCE
+$(DATA_SIG): FORCE | $(STAMP)
 	@if [ -d '$(DATA_DIR)' ]; then sig="$$($(SIGNATURE))"; \
 	  if [ ! -f '$@' ] && [ -f '$(DATA_DIR)/.done' ]; then \
 	    printf '%s\n' "$$sig" > '$@' && touch -r '$(DATA_DIR)/.done' '$@'; \
@@ -139,7 +145,7 @@ $(SAMPLES) $(SAMPLES_CAUSAL) $(DATA_DIR)/events.csv $(DATA_DIR)/road.json $(DATA
 # ---------------------------------------------------------------- runs and tables
 # One result file per (model, D, split, fold) run and per (D, split, fold) of
 # the baselines, in $(RESULTS_DIR)/runs/. The run list depends on the profile
-# (replication/experiments/profiles.py), so it is generated as a make fragment.
+# (replication/profiles.py), so it is generated as a make fragment.
 # A finished run's file is never redone; an interrupted run resumes from its
 # checkpoint; `make -j N table1` runs N at a time (default JOBS, one core each).
 JOBS         ?= $(shell nproc 2>/dev/null || echo 2)
@@ -147,15 +153,19 @@ RUNS_MK      := $(RESULTS_DIR)/.runs-$(PROFILE).mk
 # What a run executes (readme.RUN_KIND_EXCLUDES says the same for the README's provenance check):
 # the table code (tables, horizons, anticipation, bootstrap) runs in no run, and the baselines'
 # own code (baselines, kalman, idm) in no model run.
-TABLE_CODE   := $(addprefix replication/experiments/,tables.py horizons.py anticipation.py bootstrap.py plan.py)
+TABLE_CODE   := $(addprefix replication/experiments/,tables.py collect.py provenance.py horizons.py anticipation.py \
+                bootstrap.py) \
+                replication/scheduling/plan.py
 LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table 1s, runs no step of a run
-SCHEDULING_CODE := replication/experiments/engine.py# schedules runs (Ray), runs no step of one
+SCHEDULING_CODE := replication/scheduling/engine.py# schedules runs (Ray), runs no step of one
 ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
 BASELINE_CODE := $(addprefix replication/experiments/,baselines.py kalman.py idm.py)
 RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
-                $(filter-out $(TABLE_CODE) $(LOOKAHEAD_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE),$(wildcard replication/experiments/*.py))
+                $(filter-out $(TABLE_CODE) $(LOOKAHEAD_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE),\
+                  $(wildcard replication/experiments/*.py replication/scheduling/*.py))
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
+                equivalence \
                 diagnosis lookahead
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
@@ -171,9 +181,9 @@ ifneq ($(filter-out $(NO_RUN_GOALS),$(or $(MAKECMDGOALS),$(.DEFAULT_GOAL))),)
 include $(RUNS_MK)
 endif
 
-$(RUNS_MK): replication/experiments/profiles.py replication/experiments/plan.py $(STAMP)
+$(RUNS_MK): replication/profiles.py replication/scheduling/plan.py $(STAMP)
 	@mkdir -p $(@D)
-	$(PY) -m replication.experiments.plan --profile $(PROFILE) > $@.tmp && mv $@.tmp $@
+	$(PY) -m replication.scheduling.plan --profile $(PROFILE) > $@.tmp && mv $@.tmp $@
 
 # the baselines runs also depend on their own code
 $(RUNS_BASELINES): $(BASELINE_CODE)
@@ -194,7 +204,7 @@ baselines: $(RUNS_BASELINES) ## constant velocity/acceleration, ridge, majority 
 
 # Before a table is collected, every finished run's files are checked against the digests its
 # result file records (make tracks only the result files): a damaged file stops the target with
-# its name and the command that rebuilds the run (replication/experiments/verify.py).
+# its name and the command that rebuilds the run (replication/scheduling/verify.py).
 VERIFY_RUNS   = $(MAKE) --no-print-directory $(STAMP) && \
                 $(TMMOE) verify-runs --profile $(PROFILE) --results-dir $(RESULTS_DIR) $(1)
 
@@ -270,7 +280,7 @@ ifneq ($(filter-out $(NO_RUN_GOALS),$(or $(MAKECMDGOALS),$(.DEFAULT_GOAL))),)
 include $(FIGURES_MK)
 endif
 
-$(FIGURES_MK): replication/plots/make_figures.py replication/plots/inputs.py replication/experiments/plan.py $(STAMP)
+$(FIGURES_MK): replication/plots/make_figures.py replication/plots/inputs.py replication/scheduling/plan.py $(STAMP)
 	@mkdir -p $(@D)
 	$(PY) -m replication.plots.make_figures --split $(FIG_SPLIT) --fold $(FIG_FOLD) > $@.tmp && mv $@.tmp $@
 
@@ -290,6 +300,12 @@ FRESH_DIR    ?= /tmp/tmmoe-fresh
 FRESH_TARGET ?= table1
 fresh-clone: $(STAMP) ## time `make FRESH_TARGET` (table1) in a fresh clone of HEAD at FRESH_DIR -> results/fresh_clone_FRESH_TARGET.md
 	$(TMMOE) fresh-clone --dir $(FRESH_DIR) --target $(FRESH_TARGET)
+
+.PHONY: equivalence
+EQUIV_DIR    ?= /tmp/tmmoe-equivalence
+equivalence: $(STAMP) ## whether commit OLD and HEAD make the same results (smoke pipeline in a clone of each) -> docs/equivalence/
+	@test -n "$(OLD)" || { echo "error: name the commit to compare with HEAD: make equivalence OLD=<commit>"; exit 2; }
+	$(TMMOE) equivalence --old $(OLD) --dir $(EQUIV_DIR)
 
 .PHONY: readme
 readme: $(STAMP) ## copy the results/*.md named in README.md and docs/ to docs/results/ and refresh those sections

@@ -1,11 +1,16 @@
 """tmmoe-replication: Keras 3 replication of TMMOE (Yuan, Abdel-Aty, Xiang, Wang, Zheng).
 
-Subpackages:
-    replication.data         CitySim reader, lane-marking input, SUMO FreewayB surrogate.
+Subpackages, in the order of the pipeline (docs/design.md, "Layout"):
+    replication.data         CitySim, highD and NGSIM readers, lane markings, the SUMO FreewayB surrogate.
     replication.processing   The paper's processing chain (lanes, smoothing, events, features, samples).
     replication.models       TMMOE, the LSTM baseline and the uncertainty-weighted loss (eq. 16).
-    replication.experiments  Table 1 / Table 2 protocol, profiles, baselines.
+    replication.experiments  How a run is scored: the protocol, the baselines, Table 1 / Table 2.
+    replication.scheduling   How runs are made: run lists, locks, checkpoints, the engine.
     replication.plots        Figure scripts (read saved results, never retrain).
+    replication.serving      Prediction and export of trained runs.
+    replication.tools        Repository tooling (bench, README, provenance, fresh clones).
+Beside them: replication.paper (what the paper reports), replication.profiles (the
+protocols), replication.config (constants, paths, the seeds).
 
 After ``import replication``, ``keras.saving.load_model`` reads the package's
 saved models (the custom layers are registered when Keras is first imported,

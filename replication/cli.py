@@ -26,10 +26,11 @@ import sys
 from typing import Callable, NamedTuple
 
 from replication.serving import predict
-from replication.tools import bench, fresh_clone, readme
+from replication.tools import bench, equivalence, fresh_clone, readme
 from replication.data import lane_markings, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, diagnosis, engine, lookahead, run, status, tables, verify
+from replication.experiments import baselines, diagnosis, lookahead, run, tables
+from replication.scheduling import engine, status, verify
 from replication.plots import convergence, make_figures
 from replication.processing import pipeline
 
@@ -72,6 +73,8 @@ COMMANDS: dict[str, Command] = {
                        "a trained run's intention probabilities and displacements (m) for new windows"),
     "runs": Command(engine.configure_parser, engine.command,
                     "run every missing run of a profile (local processes or a Ray cluster)"),
+    "equivalence": Command(equivalence.configure_parser, equivalence.command,
+                           "whether two commits make the same results (the smoke pipeline in a clone of each)"),
     "fresh-clone": Command(fresh_clone.configure_parser, fresh_clone.command,
                            "time a make target (default table1) from a fresh clone -> results/fresh_clone_TARGET.md"),
     "verify-runs": Command(verify.configure_parser, verify.command,

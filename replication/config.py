@@ -98,18 +98,3 @@ DATA_DIR: Path = Path(os.environ.get("DATA_DIR", ROOT / "data"))
 RESULTS_DIR: Path = Path(os.environ.get("RESULTS_DIR", ROOT / "results"))
 FIGURES_DIR: Path = Path(os.environ.get("FIGURES_DIR", ROOT / "figures"))
 
-# --- what the paper reports (for side-by-side reports; never used as results)
-PAPER_NUMBERS = {
-    "vehicles_60min": 5623,
-    "segment_length_m": 680.0,
-    "lanes_per_direction": 3,
-    "selected_vehicles": 1047,
-    "lane_changers": 647,
-    "lcl": 272,
-    "lcr": 375,
-    "lane_keepers_sampled": 400,
-    "mean_travel_time_s": 26.0,
-    "mean_lcd_s": 1.70,
-    "mean_lce_s": 2.71,
-    "lane_line_drift_m": 8.0,
-}

@@ -29,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ["PYTHONHASHSEED"] = "0"
 
 from protocol_fixtures import make_data_dir  # noqa: E402
-from replication.experiments import engine, profiles  # noqa: E402
+from replication import profiles  # noqa: E402
+from replication.scheduling import engine
 
 
 def _noop():

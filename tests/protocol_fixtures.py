@@ -138,7 +138,8 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
         model_value: ``f(spec) -> (acc, lon_rmse, lat_rmse)`` for model runs.
         baseline_value: ``f(name, spec) -> number`` for each baseline (lat: a tenth of it).
     """
-    from replication.experiments import metrics, plan, verify
+    from replication.experiments import metrics
+    from replication.scheduling import plan, verify
 
     truth = _fake_test_set()
     for spec in plan.table1_runs(profile) + plan.table2_runs(profile):

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from replication import cli, config
-from replication.data import highd, ngsim, sources
+from replication.data import formats, highd, ngsim, sources
 from replication.errors import InputError
 from replication.processing import pipeline
 
@@ -214,10 +214,10 @@ def test_boxes_put_the_front_right_corner_right_of_the_driver():
 
 @pytest.mark.unit
 def test_the_format_is_detected_from_the_files(scenes, tmp_path):
-    assert sources.detect(scenes / "highd") == "highd"
-    assert sources.detect(scenes / "ngsim") == "ngsim"
+    assert formats.detect(scenes / "highd") == "highd"
+    assert formats.detect(scenes / "ngsim") == "ngsim"
     (tmp_path / "lane_markings.csv").write_text("lineId,x_ft,y_ft\n")
-    assert sources.detect(tmp_path) == "citysim"
+    assert formats.detect(tmp_path) == "citysim"
 
 
 def _events(result) -> pd.DataFrame:

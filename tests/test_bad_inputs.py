@@ -301,7 +301,8 @@ def test_a_line_of_spaces_in_a_trajectory_file(source, tmp_path):
 @pytest.mark.e2e
 def test_a_damaged_run_file_is_named_by_verify_runs(tmp_path):
     from replication import io
-    from replication.experiments import plan, profiles, verify
+    from replication import profiles
+    from replication.scheduling import plan, verify
 
     spec = plan.table1_runs(profiles.get_profile("smoke"))[0]
     files = spec.files(tmp_path / "results")

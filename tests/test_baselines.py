@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 from protocol_fixtures import make_events, make_samples
+from replication import experiments, profiles
 from replication.errors import InputError
-from replication.experiments.plan import RunFiles
-from replication.experiments import baselines, dataset, profiles
+from replication.experiments import baselines, dataset
+from replication.scheduling import plan
+from replication.scheduling.plan import RunFiles
 
 
 def test_constant_velocity_and_acceleration_formulas():
@@ -57,7 +59,8 @@ def test_baselines_command_writes_json_and_skips_when_done(tmp_path, capsys):
     make_samples(tmp_path / "samples_6s.npz", 6, n_vehicles=40, windows=4)
     make_events(tmp_path / "events.csv", n_vehicles=40, windows=4)
     out = tmp_path / "runs" / "baselines_6s_random_f1.json"
-    args = argparse.Namespace(profile="smoke", duration=6, split="random", fold=1, data_dir=str(tmp_path), out=str(out))
+    args = argparse.Namespace(profile="smoke", duration=6, split="random", fold=1, data_dir=str(tmp_path), out=str(out),
+                              if_locked="wait")
     assert baselines.command(args) == 0
     r = json.loads(out.read_text())
     assert r["run"] == {"kind": "baselines", "profile": "smoke", "duration": 6, "split": "random", "fold": 1}
@@ -72,7 +75,13 @@ def test_baselines_command_writes_json_and_skips_when_done(tmp_path, capsys):
     first = out.read_bytes()
     assert baselines.command(args) == 0 and "done already" in capsys.readouterr().out
     out.unlink()
-    assert baselines.command(args) == 0 and out.read_bytes() == first
+    # the library calls under the command: the same run, the same bytes
+    assert baselines.run_baselines("smoke", 6, "random", 1, out=out, data_dir=tmp_path) == 0
+    assert out.read_bytes() == first
+    out.unlink()
+    spec = plan.RunSpec("baselines", 6, "random", 1)
+    assert experiments.run_experiment(spec, "smoke", results_dir=tmp_path, data_dir=tmp_path) == 0
+    assert out.read_bytes() == first
     with pytest.raises(InputError, match="fold 5 is not in 0..1"):
-        baselines.command(argparse.Namespace(**{**vars(args), "fold": 5, "out": str(tmp_path / "x.json")}))
+        baselines.run_baselines("smoke", 6, "random", 5, out=tmp_path / "x.json", data_dir=tmp_path)
     assert profiles.SMOKE.folds == 2

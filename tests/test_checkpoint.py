@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from replication.experiments import checkpoint
+from replication.scheduling import checkpoint
 
 
 def _model():

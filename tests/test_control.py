@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replication.experiments import control, profiles, run
+from replication.experiments import control, run
+from replication import profiles
 from replication.plots import convergence
 
 
@@ -29,7 +30,7 @@ def _write_run(results_dir: Path, profile: profiles.Profile, val: dict, test: di
     zeros, std = np.zeros((4, 30), np.float32), np.full(30, 2.0, np.float32)
     np.savez(files.predictions, lon_true=zeros, lon_pred=zeros + lon_error, lat_true=zeros, lat_pred=zeros,
              norm_lon_std=std, norm_lat_std=std)
-    from replication.experiments import verify
+    from replication.scheduling import verify
     result["files"] = verify.digests(files.result)
     files.result.write_text(json.dumps(result))
 

@@ -36,7 +36,7 @@ def test_every_experiment_runs_and_the_linear_toy_is_solved_by_the_linear_models
 @pytest.mark.unit
 def test_the_report_names_the_inputs_of_its_profile():
     """The causal twin's report says its inputs are causal and names the command for the paper's."""
-    from replication.experiments import profiles
+    from replication import profiles
 
     frame = pd.DataFrame(columns=["experiment"])
     paper = diagnosis.markdown(frame, profiles.get_profile("fast"), 6, "vehicle", 0, [])

@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from protocol_fixtures import make_data_dir
-from replication import cli
-from replication.experiments import lock, plan, profiles
+from replication import cli, profiles
+from replication.scheduling import lock, plan
 from test_reproducibility import ROOT, _env, _result_files, smoke_table1
 
 TMMOE = str(ROOT / ".venv" / "bin" / "tmmoe")
@@ -115,7 +115,7 @@ def test_a_killed_ray_task_is_retried_and_resumes_from_its_checkpoint(tmp_path, 
     def kill_worker_after_first_epoch():
         deadline = time.time() + 900
         while time.time() < deadline and "worker" not in killed:
-            # the first epoch's checkpoint is complete (it is swapped in whole, replication/experiments/checkpoint.py)
+            # the first epoch's checkpoint is complete (it is swapped in whole, replication/scheduling/checkpoint.py)
             if (files.partial / "backup" / "training_metadata.json").exists() and not files.result.exists():
                 run_pid = lock.read_holder(files.lock)["pid"]
                 killed["run"], killed["worker"] = run_pid, _parent_pid(run_pid)   # the Ray worker of the task
@@ -141,7 +141,7 @@ def test_an_address_where_no_cluster_answers_is_one_clear_error():
     import socket
 
     from replication.errors import InputError
-    from replication.experiments import engine
+    from replication.scheduling import engine
 
     with socket.socket() as s:            # a port that was free a moment ago
         s.bind(("127.0.0.1", 0))

@@ -6,7 +6,6 @@ The slow test builds the wheel, installs it with plain pip in a fresh venv
 
 from __future__ import annotations
 
-import argparse
 import configparser
 import json
 import os
@@ -23,7 +22,7 @@ import pandas as pd
 import pytest
 
 from protocol_fixtures import make_data_dir
-from replication.experiments.plan import RunFiles
+from replication.scheduling.plan import RunFiles
 from replication.serving import predict
 from replication.tools import check_install
 
@@ -171,8 +170,7 @@ def test_the_wheel_installs_and_predicts_in_a_fresh_venv(tmp_path):
     # a smoke run trained by this checkout, predicted by the installed package
     data = make_data_dir(tmp_path / "data", durations=(3,), n_vehicles=24, windows=4)
     out = tmp_path / "runs" / "lstm_3s_random_f0.json"
-    assert run.command(argparse.Namespace(profile="smoke", model="lstm", duration=3, split="random", fold=0,
-                                          drop=None, data_dir=str(data), out=str(out), verbose=0)) == 0
+    assert run.run_model("smoke", "lstm", 3, "random", 0, out=out, data_dir=data) == 0
     fresh(tmmoe, "predict", "--run", out, "--samples", data / "samples_3s.npz", "--out", work / "p.csv")
     frame = pd.read_csv(work / "p.csv")
     with np.load(RunFiles.of(out).predictions) as z:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from replication.experiments import lock
+from replication.scheduling import lock
 
 
 def test_second_holder_is_refused_until_the_first_releases(tmp_path):
@@ -99,7 +99,7 @@ def _race(out: str, counter: str, start: float) -> str:
         time.sleep(0.5)
         Path(out).write_text("{}")
 
-    return lock.run_once(out, "run", work, wait=True)
+    return lock.run_unless_done(out, "run", work, wait=True)
 
 
 @pytest.mark.e2e

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from replication.errors import InputError
-from replication.experiments import bootstrap, lookahead, plan, profiles
+from replication.experiments import bootstrap, lookahead
+from replication import profiles
+from replication.scheduling import plan
 
 
 def _cell(keys, truth, pred):

@@ -7,7 +7,6 @@ files and must agree with them.
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -21,7 +20,7 @@ import pytest
 import replication
 from layer_testing import assert_round_trip, run_layer_test
 from protocol_fixtures import make_data_dir
-from replication.experiments.plan import RunFiles
+from replication.scheduling.plan import RunFiles
 from replication import cli, config
 from replication.serving import predict
 from replication.errors import InputError
@@ -41,9 +40,7 @@ def trained(tmp_path_factory):
     base = tmp_path_factory.mktemp("predict")
     data = make_data_dir(base / "data", durations=(3,), n_vehicles=30, windows=4)
     out = base / "runs" / "tmmoe_3s_random_f0.json"
-    args = argparse.Namespace(profile="smoke", model="tmmoe", duration=3, split="random", fold=0, drop=None,
-                              data_dir=str(data), out=str(out), verbose=0)
-    assert run.command(args) == 0
+    assert run.run_model("smoke", "tmmoe", 3, "random", 0, out=out, data_dir=data) == 0
     with np.load(RunFiles.of(out).predictions) as z:
         saved = {k: z[k] for k in z.files}
     return {"result": out, "model": RunFiles.of(out).model, "samples": data / "samples_3s.npz",

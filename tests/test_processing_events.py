@@ -8,7 +8,7 @@ import pytest
 
 from replication import config
 from replication.processing import events, lane_reconstruction, roadframe, smoothing
-from test_processing_toys import EDGE_Y0, LEFT, W, lane_change_profile, make_markings, vehicle
+from test_processing_toys import EDGE_Y0, LEFT, W, event_times_by_hand, lane_change_profile, make_markings, vehicle
 
 STEP = 0.1 + 1e-9
 
@@ -29,13 +29,7 @@ def _hand_times(t0, duration, d_from, side, v_lon=25.0):
     d = lane_change_profile(t, t0, duration, d_from, side)
     v = vehicle(99, t, 10 + v_lon * t, d)      # exact box corners (frame column unused)
     lat = {i: (v[[f"bb{i}_x", f"bb{i}_y"]].to_numpy() - [0.0, EDGE_Y0]) @ LEFT for i in range(1, 5)}
-    boundary = (int(d_from // W) + (1 if side > 0 else 0)) * W
-    beyond = {i: side * (lat[i] - boundary) >= 0 for i in lat}
-    lce_start = t[np.argmax(beyond[1] | beyond[4])]
-    lce_end = t[np.argmax(beyond[2] & beyond[3])]
-    # v_lat = side * W/2 * pi/T * sin(pi (t - t0) / T) exceeds 0.1 m/s first at:
-    lcd_start = t0 + duration / np.pi * np.arcsin(0.1 * 2 * duration / (W * np.pi))
-    return lcd_start, lce_start, lce_end
+    return event_times_by_hand(t, lat, t0, duration, d_from, side, W)
 
 
 @pytest.mark.parametrize("side,d_from,t0,duration", [(+1, 0.5 * W, 12.0, 5.0), (-1, 1.5 * W, 10.03, 4.5)])

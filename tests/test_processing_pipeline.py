@@ -146,7 +146,8 @@ def test_make_table1_smoke_causal_trains_on_the_causal_inputs(tmp_path_factory, 
             with np.load(path.with_name(path.stem + ".predictions.npz")) as z:
                 assert z["val_intent_prob"].shape == (r["data"]["n_val"], 3)
     # what the look-ahead is worth: the smoke Table 1 (paper inputs) against this one, cell by cell
-    from replication.experiments import lookahead, profiles
+    from replication.experiments import lookahead
+    from replication import profiles
 
     out = tmp_path / "lookahead"
     out.mkdir()

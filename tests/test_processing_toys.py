@@ -133,3 +133,18 @@ def test_vehicle_box_is_consistent():
     assert np.allclose(np.hypot(v.bb1_x - v.bb4_x, v.bb1_y - v.bb4_y), WIDTH)
     # front-right corner of +x traffic lies below (larger y than) the front-left one
     assert (v.bb1_y > v.bb4_y).all()
+
+
+def event_times_by_hand(t, lat, t0, duration, d_from, side, width):
+    """LCD start, LCE start and LCE end of a half-cosine lane change, from the corners' exact lateral
+    positions ``lat`` (corner 1..4 -> metres from the carriageway's edge) on the fine time grid ``t``.
+
+    The LCE starts when a front corner crosses the lane line, ends when both rear corners have; the
+    lateral speed ``side * width/2 * pi/T * sin(pi (t - t0) / T)`` first exceeds 0.1 m/s at the LCD start.
+    """
+    boundary = (int(d_from // width) + (1 if side > 0 else 0)) * width
+    beyond = {i: side * (lat[i] - boundary) >= 0 for i in lat}
+    lce_start = t[np.argmax(beyond[1] | beyond[4])]
+    lce_end = t[np.argmax(beyond[2] & beyond[3])]
+    lcd_start = t0 + duration / np.pi * np.arcsin(0.1 * 2 * duration / (width * np.pi))
+    return lcd_start, lce_start, lce_end

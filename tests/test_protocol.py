@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from protocol_fixtures import make_data_dir, make_samples
-from replication import config
+from replication import config, profiles
 from replication.errors import InputError
-from replication.experiments import dataset, metrics, plan, profiles, splits
-from replication.experiments.plan import RunFiles
+from replication.experiments import dataset, metrics, splits
+from replication.scheduling import plan
+from replication.scheduling.plan import RunFiles
 from replication.experiments.normalise import Standardiser
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -180,7 +181,7 @@ def test_profiles_and_plan():
     assert "RUNS_TABLE1 :=" in frag and "RUNS_TABLE2 :=" in frag and "RUNS_BASELINES :=" in frag
     assert "$(RESULTS_DIR)/runs/tmmoe_6s_random_f0.json: $(DATA_DIR)/samples_6s.npz $(RUN_DEPS)" in frag
     assert "--drop coupling" in frag
-    out = subprocess.run([sys.executable, "-m", "replication.experiments.plan", "--profile", "smoke"],
+    out = subprocess.run([sys.executable, "-m", "replication.scheduling.plan", "--profile", "smoke"],
                          capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out == frag
 
@@ -322,11 +323,11 @@ def test_early_stopping_watches_the_task_losses_not_eq16():
 
 
 def test_profiles_own_their_directories_and_the_make_fragment_is_current():
-    from replication.experiments import profiles
+    from replication import profiles
 
-    committed = (config.ROOT / "replication" / "experiments" / "profiles.mk").read_text()
+    committed = (config.ROOT / "replication" / "profiles.mk").read_text()
     assert committed == profiles.make_fragment(), \
-        "run: python -m replication.experiments.profiles > replication/experiments/profiles.mk"
+        "run: python -m replication.profiles > replication/profiles.mk"
     assert profiles.default_dirs("fast") == {"data": Path("data"), "results": Path("results"),
                                              "figures": Path("figures")}
     assert profiles.default_dirs("smoke")["data"] == Path("data/smoke")
@@ -344,7 +345,7 @@ def test_make_takes_each_profiles_directories_from_the_profile():
                                    ("control", "x", ("data/citysim", "results/citysim/control",
                                                      "figures/citysim/control"))):
         out = subprocess.run(["make", "-s", "-f", "-", f"PROFILE={profile}", f"CITYSIM_DIR={citysim}"],
-                             input="include replication/experiments/profiles.mk\nall:\n\t@echo "
+                             input="include replication/profiles.mk\nall:\n\t@echo "
                                    "$(DATA_DIR) $(RESULTS_DIR) $(FIGURES_DIR)\n",
                              cwd=config.ROOT, capture_output=True, text=True, check=True,
                              env={"PATH": os.environ["PATH"]})

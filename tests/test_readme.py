@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from git_fixtures import git, table1_repo
 from replication import config
 from replication.tools import readme
 from replication.errors import InputError
@@ -38,26 +39,13 @@ def test_update_copies_the_results_and_rewrites_only_the_blocks(tmp_path):
         readme.update(tmp_path)
 
 
-def _git(root, *args):
-    import subprocess
-    return subprocess.run(["git", "-C", str(root), *args], check=True, capture_output=True, text=True).stdout.strip()
-
-
 def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
-    from replication.experiments.tables import PROVENANCE
+    from replication.experiments.provenance import PROVENANCE
 
     root = tmp_path
-    _git(root, "init", "-q")
-    _git(root, "config", "user.email", "t@example.org")
-    _git(root, "config", "user.name", "t")
+    made = table1_repo(root, {"replication/data/x.py": '"""Module."""\n\nWIDTH = 3.75  # m\n\n\ndef f():\n'
+                                                       '    """Doc."""\n    return WIDTH\n'})
     code = root / "replication" / "data" / "x.py"
-    code.parent.mkdir(parents=True)
-    code.write_text('"""Module."""\n\nWIDTH = 3.75  # m\n\n\ndef f():\n    """Doc."""\n    return WIDTH\n')
-    (root / "README.md").write_text("<!-- generated from results/table1.md by `make readme` -->\nx\n"
-                                    "<!-- end of results/table1.md -->\n")
-    _git(root, "add", "-A")
-    _git(root, "commit", "-qm", "a")
-    made = _git(root, "rev-parse", "HEAD")
     snap = readme.snapshot_path(root, "results/table1.md")
     snap.parent.mkdir(parents=True)
     snap.write_text(f"# Table 1\n\n{PROVENANCE} model runs of commit `{made[:12]}` (clean checkout); Python 3.11.\n")
@@ -65,11 +53,11 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
     # docstrings and comments change: still the same code
     code.write_text('"""Module, better described."""\n\nWIDTH = 3.75  # metres\n"""The lane width."""\n\n\n'
                     'def f():\n    """More doc."""\n    return WIDTH\n')
-    _git(root, "commit", "-qam", "b")
+    git(root, "commit", "-qam", "b")
     assert readme.check_provenance(root) == []
     # the code changes: the table no longer shows what HEAD makes
     code.write_text(code.read_text().replace("3.75", "3.5"))
-    _git(root, "commit", "-qam", "c")
+    git(root, "commit", "-qam", "c")
     problems = readme.check_provenance(root)
     assert len(problems) == 1 and "replication/data/x.py" in problems[0] and "make readme" in problems[0]
     # runs from uncommitted code, and a table without the line, are named too
@@ -85,21 +73,12 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
 def test_each_producer_of_a_table_is_checked_against_the_code_it_runs(tmp_path):
     """A change of the baselines' code leaves model runs valid, not baselines runs; the table code
     invalidates only the rendering; the older one-kind line ("runs of commit") covers everything."""
-    from replication.experiments.tables import PROVENANCE
+    from replication.experiments.provenance import PROVENANCE
 
     root = tmp_path
-    _git(root, "init", "-q")
-    _git(root, "config", "user.email", "t@example.org")
-    _git(root, "config", "user.name", "t")
+    a = table1_repo(root, {f"replication/experiments/{name}": "X = 1\n"
+                           for name in ("baselines.py", "tables.py", "run.py")})[:12]
     exp = root / "replication" / "experiments"
-    exp.mkdir(parents=True)
-    for name in ("baselines.py", "tables.py", "run.py"):
-        (exp / name).write_text("X = 1\n")
-    (root / "README.md").write_text("<!-- generated from results/table1.md by `make readme` -->\nx\n"
-                                    "<!-- end of results/table1.md -->\n")
-    _git(root, "add", "-A")
-    _git(root, "commit", "-qm", "a")
-    a = _git(root, "rev-parse", "HEAD")[:12]
     snap = readme.snapshot_path(root, "results/table1.md")
     snap.parent.mkdir(parents=True)
 
@@ -110,18 +89,18 @@ def test_each_producer_of_a_table_is_checked_against_the_code_it_runs(tmp_path):
     both = f"model runs of commit `{a}` (clean checkout); baselines runs of commit `{a}` (clean checkout)"
     assert problems(both + f"; rendered at commit `{a}` (clean checkout)") == []
     (exp / "baselines.py").write_text("X = 2\n")
-    _git(root, "commit", "-qam", "b")
+    git(root, "commit", "-qam", "b")
     got = problems(both)
     assert len(got) == 1 and "baselines runs" in got[0] and "baselines.py" in got[0]
     (exp / "tables.py").write_text("X = 2\n")
-    _git(root, "commit", "-qam", "c")
-    b = _git(root, "rev-parse", "HEAD")[:12]
+    git(root, "commit", "-qam", "c")
+    b = git(root, "rev-parse", "HEAD")[:12]
     got = problems(f"model runs of commit `{a}` (clean checkout); baselines runs of commit `{b}` (clean checkout); "
                    f"rendered at commit `{a}` (clean checkout)")
     assert len(got) == 1 and "renders" in got[0] and "tables.py" in got[0]
     assert len(problems(f"runs of commit `{a}` (clean checkout)")) == 1     # all the result code
     (exp / "run.py").write_text("X = 2\n")
-    _git(root, "commit", "-qam", "d")
+    git(root, "commit", "-qam", "d")
     got = problems(f"model runs of commit `{a}` (clean checkout)")
     assert len(got) == 1 and "model runs" in got[0] and "run.py" in got[0]
 

@@ -18,6 +18,7 @@ from replication.data import freeway_b, surrogate
 from replication.data.lane_markings import convert_lanes, outline_sides, read_lane_markings
 from replication.errors import InputError
 from replication.processing import events, lane_reconstruction, roadframe, smoothing
+from test_processing_toys import event_times_by_hand
 
 pytestmark = pytest.mark.unit
 
@@ -171,12 +172,7 @@ def _hand_times(t0, duration, d_from, side, width, direction):
     edge, _, sign = _edge_and_width(direction)
     lat = {i: sign * (freeway_b.image_to_road(v[f"bb{i}_x"].to_numpy(), v[f"bb{i}_y"].to_numpy())[1] - edge)
            for i in range(1, 5)}
-    boundary = (int(d_from // width) + (1 if side > 0 else 0)) * width
-    beyond = {i: side * (lat[i] - boundary) >= 0 for i in lat}
-    lce_start = t[np.argmax(beyond[1] | beyond[4])]
-    lce_end = t[np.argmax(beyond[2] & beyond[3])]
-    lcd_start = t0 + duration / np.pi * np.arcsin(0.1 * 2 * duration / (width * np.pi))
-    return lcd_start, lce_start, lce_end
+    return event_times_by_hand(t, lat, t0, duration, d_from, side, width)
 
 
 END_OF_THE_BEND = pytest.mark.xfail(strict=True, reason=(

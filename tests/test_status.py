@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from replication import cli, io
-from replication.experiments import plan, profiles, status
+from replication import cli, io, profiles
+from replication.scheduling import plan, status
 
 P = profiles.SMOKE   # D = 6 s only: 8 Table 1 runs, 4 baselines, 6 Table 2 runs of which 2 are Table 1's
 

@@ -11,7 +11,9 @@ import pytest
 
 from protocol_fixtures import write_fake_data, write_fake_runs
 from replication.errors import InputError
-from replication.experiments import plan, profiles, tables
+from replication.experiments import collect, tables
+from replication import profiles
+from replication.scheduling import plan
 
 # the smoke profile widened to the full table layout: 2 folds, D = 3, 6, 9, both splits everywhere
 P = dataclasses.replace(profiles.SMOKE, durations=(3, 6, 9), table2_splits=("random", "vehicle"))
@@ -52,7 +54,7 @@ def _get(frame, **kw):
 
 
 def test_table1_means_sds_intervals_paper_values_and_baseline_verdicts(results):
-    f = tables.table1_frame(P, results)
+    f = collect.table1_frame(P, results)
     r = _get(f, split="vehicle", model="tmmoe", duration_s=6, task="intent", metric="acc")
     assert r["mean"] == pytest.approx(0.95, abs=0.01) and r["sd"] == pytest.approx(0.0141, abs=0.006)
     assert r["ci_lo"] < r["mean"] < r["ci_hi"] and r["ci_hi"] - r["ci_lo"] < 0.1
@@ -119,7 +121,7 @@ def test_capped_runs_are_named(results):
     r["training"] = {"stopped": "cap", "epochs_run": 30, "updates": 2880}
     spec.path(results).write_text(json.dumps(r))
     specs = plan.table1_runs(P)
-    notes = tables.training_notes(tables.read_runs(specs, results, P), specs)
+    notes = tables.training_notes(collect.read_runs(specs, results, P), specs)
     assert notes[0].startswith("Training: 1 run(s) cap, 23 run(s) plateau")
     assert f"{spec.name} (30 epochs, 2880 updates)" in notes[1]
 
@@ -133,13 +135,13 @@ def test_a_task_whose_training_loss_rounds_to_zero_has_no_sigma_ratio(results):
                                "lat": fine, "within_tolerance": False}
     spec.path(results).write_text(json.dumps(r))
     specs = plan.table1_runs(P)
-    note = next(n for n in tables.training_notes(tables.read_runs(specs, results, P), specs) if "sigmas" in n)
+    note = next(n for n in tables.training_notes(collect.read_runs(specs, results, P), specs) if "sigmas" in n)
     assert f"{spec.name} (intent n/a, lon 1.01, lat 1.01)" in note
     assert "n/a (1 task(s)): the stationary value rounds to 0" in note
 
 
 def test_table2_removal_verdicts(results):
-    f = tables.table2_frame(P, results)
+    f = collect.table2_frame(P, results)
     assert _get(f, split="random", removed="coupling", task="intent", metric="acc")["paper"] == 0.9157
     c = _get(f, split="random", removed="conflict", task="intent", metric="acc")
     assert c["change_vs_full"] == pytest.approx(-0.10, abs=0.02) and c["removing"] == "worse"
@@ -158,13 +160,13 @@ def test_missing_or_foreign_runs_are_input_errors(results):
     spec = plan.table1_runs(P)[3]
     spec.path(results).unlink()
     with pytest.raises(InputError, match=r"1 of 24 run files are missing.*make table1 PROFILE=smoke"):
-        tables.table1_frame(P, results)
+        collect.table1_frame(P, results)
     with pytest.raises(InputError, match="made with profile 'smoke', not 'fast'"):
-        tables.read_runs(plan.table2_runs(P)[:1], results, profiles.FAST)
+        collect.read_runs(plan.table2_runs(P)[:1], results, profiles.FAST)
     other = plan.table1_runs(P)[4]
     other.files(results).predictions.write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(InputError, match=r"predictions.npz.*damaged.*make table1"):
-        tables.RunPredictions(results).task(other, "lon")
+        collect.RunPredictions(results).task(other, "lon")
 
 
 def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(results, capsys):
@@ -174,7 +176,7 @@ def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(re
     base.path(results).unlink()
     drop = plan.RunSpec("model", 6, "random", 0, model="tmmoe", drop="conflict")
     drop.path(results).unlink()
-    f = tables.table1_frame(P, results, allow_missing=True)
+    f = collect.table1_frame(P, results, allow_missing=True)
     miss = _get(f, split="vehicle", model="lstm", duration_s=9, task="lon", metric="rmse")
     assert miss["missing"] and pd.isna(miss["mean"]) and pd.isna(miss["vs_best_baseline"])
     kept = _get(f, split="vehicle", model="lstm", duration_s=6, task="lon", metric="rmse")
@@ -194,11 +196,11 @@ def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(re
     assert "* LSTM 9 s: missing" in out
     assert not (results / "table1.md").exists() and not (results / "table1.csv").exists()
     # vehicle split: TMMOE vs LSTM at 9 s cannot be decided without the LSTM run; at 6 s it is
-    claims = tables.claims_frame(P, results, allow_missing=True)
+    claims = collect.claims_frame(P, results, allow_missing=True)
     assert set(claims[claims.split == "vehicle"].claim) == {"TMMOE vs LSTM at 3 s", "TMMOE vs LSTM at 6 s",
                                                            "TMMOE 6 s vs 3 s", "TMMOE 6 s vs 9 s"}
 
-    t2 = tables.table2_frame(P, results, allow_missing=True)
+    t2 = collect.table2_frame(P, results, allow_missing=True)
     assert _get(t2, split="random", removed="conflict", task="intent", metric="acc")["missing"]
     c = _get(t2, split="random", removed="coupling", task="intent", metric="acc")
     assert not c["missing"] and c["removing"] == "worse"

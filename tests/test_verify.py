@@ -10,8 +10,8 @@ import pytest
 
 from replication import io
 from replication.errors import InputError
-from replication.experiments import verify
-from replication.experiments.plan import RunFiles
+from replication.scheduling import verify
+from replication.scheduling.plan import RunFiles
 
 pytestmark = pytest.mark.unit
 

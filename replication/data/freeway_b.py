@@ -14,7 +14,7 @@ drone image, give everything the surrogate needs about the paper's site:
   (:func:`geometry`): about 3.5 and 3.6 m per carriageway and a 3 m median,
   not the paper's nominal 3.75 m (docs/surrogate.md);
 * **the bend**: the median centre line, a smooth curve (the package's own
-  moving average, :func:`replication.processing.lane_reconstruction.smooth_line`,
+  moving average, :func:`replication.data.line_fit.smooth_line`,
   through all 8 lines' points moved onto it) that rises about 34 px over the
   first 1500 px of the image and 21 px over the remaining 3500 px.
 
@@ -34,11 +34,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication import config
+from replication import config, paper
 
 LANES_DIR = Path(__file__).resolve().parent / "citysim_lanes"
 LANE_FILE = LANES_DIR / "FreewayBLanes.npy"
-SEGMENT_M = config.PAPER_NUMBERS["segment_length_m"]      # 680 m: fixes the scale
+SEGMENT_M = paper.DATASET["segment_length_m"]      # 680 m: fixes the scale
 CENTRE_BANDWIDTH_PX = 750.0
 """Gaussian sd of the centre line's moving average (px, about 103 m, 1.5 times the spacing of the picks
 along one line, as the reconstruction chooses it: lane_reconstruction.BANDWIDTH_PER_SPACING). Over 8
@@ -95,10 +95,10 @@ def _profiles(lines: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
 @functools.lru_cache(maxsize=1)
 def geometry() -> Geometry:
     """Measure the real Freeway B road (cached: the file is the package's own)."""
-    from replication.processing.lane_reconstruction import smooth_line
+    from replication.data.line_fit import smooth_line
     lines = _lines_px()
     ids = sorted(lines["lineId"].unique(), key=int)
-    if len(ids) != 2 * config.PAPER_NUMBERS["lanes_per_direction"] + 2:
+    if len(ids) != 2 * paper.DATASET["lanes_per_direction"] + 2:
         raise RuntimeError(f"{LANE_FILE} converts to {len(ids)} lines, 8 expected")
     lo = max(g["x"].min() for _, g in lines.groupby("lineId"))
     hi = min(g["x"].max() for _, g in lines.groupby("lineId"))

@@ -7,7 +7,7 @@ left lane change (LCL) trajectories and 375 right lane change (RCL)
 trajectories"; "vehicles travel for an average duration of approximately 26
 seconds on this road segment" (680 m). :func:`raw_stats` measures the same
 quantities on any reader output (real CitySim or the surrogate), and
-:func:`format_raw_report` prints them beside ``config.PAPER_NUMBERS``. Lane-change
+:func:`format_raw_report` prints them beside ``paper.DATASET``. Lane-change
 decision and execution durations need the reconstructed lanes and are
 measured by the processing chain, not here.
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from replication import config
+from replication import config, paper
 
 MIN_RUN_S = 0.5
 SIDE_WINDOW_S = 1.0
@@ -142,7 +142,7 @@ def _fmt(v, digits=2) -> str:
 
 def format_raw_report(stats: dict) -> str:
     """Markdown table of :func:`raw_stats` beside the paper's numbers."""
-    P = config.PAPER_NUMBERS
+    P = paper.DATASET
     scale = stats["minutes"] / 60.0
     paper_one_share = P["lane_changers"] / P["vehicles_60min"]
     rows = [

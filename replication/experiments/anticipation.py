@@ -271,7 +271,8 @@ def _model_validation(spec, results_dir: Path, samples: datafiles.Samples, event
                       profile) -> Windows:
     """The model run's probabilities on its validation part, from its saved model (raw windows in)."""
     from replication import serving
-    from replication.experiments import dataset, verify
+    from replication.experiments import dataset
+    from replication.scheduling import verify
     from replication.serving import predict
 
     verify.verify_run(spec.path(results_dir), model=True)
@@ -297,7 +298,7 @@ def anticipation_frames(profile, results_dir: str | Path, data_dir: str | Path,
     Args:
         intent_models: model -> ``"model"`` (a deep model's runs) or ``"baselines"`` (a baseline of
             the baselines runs); the majority class never raises an alarm and is left out by the caller.
-        preds: the :class:`~replication.experiments.tables.RunPredictions` of the other tables
+        preds: the :class:`~replication.experiments.collect.RunPredictions` of the other tables
             (a new one if ``None``).
 
     Returns:
@@ -306,7 +307,7 @@ def anticipation_frames(profile, results_dir: str | Path, data_dir: str | Path,
         alarms (each value with ``_lo``/``_hi``); and one row per (split, D, model, time before the
         crossing) of the recall curve.
     """
-    from replication.experiments.tables import RunPredictions, _baseline_specs, _model_specs
+    from replication.experiments.collect import RunPredictions, baseline_specs, model_specs
 
     results_dir, data_dir = Path(results_dir), Path(data_dir)
     preds = RunPredictions(results_dir) if preds is None else preds
@@ -322,7 +323,7 @@ def anticipation_frames(profile, results_dir: str | Path, data_dir: str | Path,
         spacing = window_spacing(samples.take(np.flatnonzero(keep))) if keep.any() else 1.0 / config.STEP_HZ
         for split in profile.splits:
             for model, kind in intent_models.items():
-                specs = _model_specs(profile, model, d, split) if kind == "model" else _baseline_specs(profile, d, split)
+                specs = model_specs(profile, model, d, split) if kind == "model" else baseline_specs(profile, d, split)
                 prob_key = "intent_prob" if kind == "model" else f"{model}_prob"
                 val_key = VALIDATION_PROB if kind == "model" else f"val_{model}_prob"
                 times, alarms, thresholds = [], [], []

@@ -49,11 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, datafiles, io, versions
+from replication import config, datafiles, io, profiles, versions
 from replication.errors import InputError
-from replication.experiments import dataset, lock, metrics, profiles, status, verify
+from replication.experiments import dataset, metrics
+from replication.scheduling import lock, status, verify
 from replication.experiments.normalise import Standardiser
-from replication.experiments.plan import RunFiles
+from replication.scheduling.plan import RunFiles
 
 TRAJECTORY_BASELINES = ("constant_velocity", "constant_acceleration", "ridge", "kalman_cv", "kalman_ca")
 LONGITUDINAL_BASELINES = ("idm",)
@@ -210,18 +211,39 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     lock.add_argument(parser)
 
 
+def run_baselines(profile: str, duration: int, split: str, fold: int, *, out: str | Path,
+                  data_dir: str | Path | None = None, if_locked: str = "wait") -> int:
+    """``tmmoe baselines`` as a call: evaluate and write every baseline of one (D, split, fold) unless it is
+    done, under the run's lock, then one progress line; returns the command's exit code.
+
+    Args:
+        profile: the profile's name. duration: D in s. split: ``random`` or ``vehicle``. fold: the fold.
+        out: the result file ``baselines_{D}s_{split}_f{K}.json``. data_dir: the samples' folder
+        (``None``: the profile's). if_locked: ``wait`` for another holder of the run, or ``skip`` it.
+    """
+    profiles.get_profile(profile)
+    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
+    return status.run_unless_done_and_report(
+        profile, out, "baselines", lambda: evaluate_and_write(profile, duration, split, fold, out=out, data_dir=data_dir),
+        if_locked=if_locked)
+
+
 def command(args: argparse.Namespace) -> int:
-    """Evaluate the baselines unless they are done; the run's lock keeps any other process from doing so too."""
-    return status.run_once_and_report(args, "baselines", _evaluate_and_write)
+    """``tmmoe baselines``: the parsed arguments handed to :func:`run_baselines`."""
+    return run_baselines(args.profile, args.duration, args.split, args.fold, out=args.out, data_dir=args.data_dir,
+                         if_locked=args.if_locked)
 
 
-def _evaluate_and_write(args: argparse.Namespace) -> None:
+def evaluate_and_write(profile: str, duration: int, split: str, fold: int, *, out: str | Path,
+                       data_dir: str | Path) -> dict:
+    """Every baseline's predictions and metrics on the run's test part, written as the run's files; returns
+    the result."""
     start = time.perf_counter()
-    profile = profiles.get_profile(args.profile)
-    out = Path(args.out)
-    samples, part = dataset.prepare(args.data_dir, args.duration, profile, args.split, args.fold)
+    profile = profiles.get_profile(profile)
+    out = Path(out)
+    samples, part = dataset.prepare(data_dir, duration, profile, split, fold)
     test, val = samples.take(part.test), samples.take(part.val)
-    events = datafiles.load_events(args.data_dir)
+    events = datafiles.load_events(data_dir)
     timing = datafiles.lane_change_timing(test, events)
     pred = predict_baselines(samples, part)
     io.write_npz(RunFiles.of(out).predictions, sample_index=test.index,
@@ -232,8 +254,8 @@ def _evaluate_and_write(args: argparse.Namespace) -> None:
                  val_t_end=val.t_end, val_intent_true=val.y_intent,
                  val_lc_class=datafiles.lane_change_timing(val, events)[0], **pred)
     result = {
-        "run": {"kind": "baselines", "profile": profile.name, "duration": args.duration,
-                "split": args.split, "fold": args.fold},
+        "run": {"kind": "baselines", "profile": profile.name, "duration": duration,
+                "split": split, "fold": fold},
         "data": {"file": Path(samples.path).name, "n_fit": len(part.fit), "n_val": len(part.val),
                  "n_test": len(part.test)},
         "baselines": evaluate_baselines(samples, part, pred),
@@ -247,3 +269,4 @@ def _evaluate_and_write(args: argparse.Namespace) -> None:
           f"logreg {b['logistic_regression']['intent']['acc']:.4f}, lon RMSE CV "
           f"{b['constant_velocity']['lon']['rmse']:.3f} m, lat RMSE CV {b['constant_velocity']['lat']['rmse']:.3f} m "
           f"[{time.perf_counter() - start:.1f} s]", flush=True)
+    return result

@@ -19,10 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import io
+from replication import io, profiles
 from replication.errors import InputError
-from replication.experiments import plan, profiles, run
-from replication.experiments.tables import provenance_note, read_runs
+from replication.experiments import run
+from replication.scheduling import plan
+from replication.experiments.collect import read_runs
+from replication.experiments.provenance import provenance_note
 
 TASKS = ("intent", "lon", "lat")
 
@@ -100,7 +102,7 @@ def report(fast_dir: Path, control_dir: Path) -> tuple[str, dict]:
         lines += ["", f"**Note:** the `control` profile is set for a `fast` run of "
                   f"{profiles.CONTROL_EPOCHS_OF_FAST} epochs; this `fast` run trained {fast_epochs}, so the "
                   f"control trains {profiles.CONTROL.epochs / fast_epochs:.1f} times as long, not 3 "
-                  "(`CONTROL_EPOCHS_OF_FAST` in replication/experiments/profiles.py)."]
+                  "(`CONTROL_EPOCHS_OF_FAST` in replication/profiles.py)."]
     fast_best = float(np.nanmin(curves["fast"]["val"]))
     gain = fast_best - float(np.nanmin(curves["control"]["val"]))
     control_best = int(np.nanargmin(curves["control"]["val"]))

@@ -45,9 +45,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication import config, io, versions
+from replication import config, io, profiles, versions
 from replication.errors import InputError
-from replication.experiments import bootstrap, dataset, profiles, splits
+from replication.experiments import bootstrap, dataset, splits
 from replication.experiments.metrics import rounded
 from replication.experiments.normalise import Standardiser
 
@@ -152,11 +152,9 @@ def _multitask_lstm(profile, duration: int, split: str, fold: int, data_dir: Pat
     name = f"{profile.name}-all-windows"
     profiles.PROFILES[name] = dataclasses.replace(profile, name=name, window_stride=1, max_samples=None)
     out = work_dir / f"lstm_{duration}s_{split}_f{fold}.json"
-    args = argparse.Namespace(profile=name, model="lstm", duration=duration, split=split, fold=fold, drop=None,
-                              data_dir=str(data_dir), out=str(out), verbose=0)
     files = run.RunFiles.of(out)
     shutil.rmtree(files.partial, ignore_errors=True)    # a fresh training: no epoch log of an earlier one resumed
-    run.train_and_evaluate(args)
+    run.train_and_evaluate(name, "lstm", duration, split, fold, out=str(out), data_dir=str(data_dir))
     shutil.rmtree(files.partial, ignore_errors=True)    # as `tmmoe run` does once its run is written
     return io.load_npz(files.predictions, rebuild="`make diagnosis`")["lon_pred"]
 
@@ -178,7 +176,7 @@ def _row(name: str, test, pred: np.ndarray, reference: bootstrap.Predictions, n_
 def diagnose(data_dir: str | Path, results_dir: str | Path, profile: profiles.Profile, duration: int = 6,
              split: str = "vehicle", fold: int = 0, experiments: tuple[str, ...] = EXPERIMENTS) -> pd.DataFrame:
     """Every experiment of :data:`EXPERIMENTS` on one (D, split, fold); one row each (and the Table 1 runs')."""
-    from replication.experiments.plan import RunSpec
+    from replication.scheduling.plan import RunSpec
 
     samples, part = dataset.prepare(data_dir, duration, profile, split, fold)
     all_part = dataset.partition(samples, split, fold, profile.folds, profile.test_fraction, 1, None,
@@ -245,19 +243,37 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
-    from replication.experiments.tables import PROVENANCE, _commits_text
+    """``tmmoe diagnose``: the parsed arguments handed to :func:`write_diagnosis`."""
+    write_diagnosis(args.profile, data_dir=args.data_dir, results_dir=args.results_dir, duration=args.duration,
+                    split=args.split, fold=args.fold, only=args.only)
+    return 0
 
-    profile = profiles.get_profile(args.profile)
-    profiles.fill_default_dirs(args, data_dir="data", results_dir="results")
-    experiments = tuple(args.only) if args.only else EXPERIMENTS
+
+def write_diagnosis(profile: str = "fast", *, data_dir: str | Path | None = None,
+                    results_dir: str | Path | None = None, duration: int = 6, split: str = "vehicle", fold: int = 0,
+                    only=None) -> Path:
+    """``diagnosis.{csv,md}`` in ``results_dir``: the experiments of :data:`EXPERIMENTS` (or ``only`` those; ridge on
+    the last step always first, the reference) on one partition of ``profile``; returns the Markdown file.
+
+    Args:
+        profile: the profile whose partition and training to use. data_dir, results_dir: ``None``: the profile's.
+        duration, split, fold: the partition (D in s; the README's: 6 s, vehicle split, fold 0).
+    """
+    from replication.experiments.provenance import PROVENANCE, commits_text
+
+    name = profile
+    profile = profiles.get_profile(name)
+    data_dir = profiles.default_dir("data", name) if data_dir is None else data_dir
+    results_dir = profiles.default_dir("results", name) if results_dir is None else results_dir
+    experiments = tuple(only) if only else EXPERIMENTS
     if experiments[0] != "ridge_last":
         experiments = ("ridge_last",) + tuple(e for e in experiments if e != "ridge_last")
-    frame = diagnose(args.data_dir, args.results_dir, profile, args.duration, args.split, args.fold, experiments)
+    frame = diagnose(data_dir, results_dir, profile, duration, split, fold, experiments)
     env = versions.environment()
     libs = ", ".join(f"{n} {v}" for n, v in (env.get("libraries") or {}).items())
-    notes = [f"{PROVENANCE} experiments run at commit {_commits_text([env])}; Python {env.get('python')}, {libs}."]
-    out = Path(args.results_dir)
+    notes = [f"{PROVENANCE} experiments run at commit {commits_text([env])}; Python {env.get('python')}, {libs}."]
+    out = Path(results_dir)
     io.write_csv(out / "diagnosis.csv", frame)
-    io.write_text(out / "diagnosis.md", markdown(frame, profile, args.duration, args.split, args.fold, notes))
+    io.write_text(out / "diagnosis.md", markdown(frame, profile, duration, split, fold, notes))
     print(f"wrote {out / 'diagnosis.csv'} and diagnosis.md")
-    return 0
+    return out / "diagnosis.md"

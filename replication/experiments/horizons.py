@@ -29,8 +29,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from replication import config
-from replication.experiments import bootstrap, plan, profiles, splits
+from replication import config, profiles
+from replication.experiments import bootstrap, splits
+from replication.scheduling import plan
 from replication.experiments.metrics import rounded
 
 HORIZONS_S: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0)
@@ -109,22 +110,22 @@ def horizons_frame(profile: profiles.Profile, results_dir, trajectory_models: di
     Args:
         trajectory_models: model -> ``"model"`` (a deep model's runs) or ``"baselines"`` (a
             baseline inside the baselines runs), in table order.
-        preds: the :class:`~replication.experiments.tables.RunPredictions` of the other tables
+        preds: the :class:`~replication.experiments.collect.RunPredictions` of the other tables
             (a new one if ``None``).
 
     Columns: ``mean`` (over the folds), ``sd`` (over the folds, with more
     than one), ``ci_lo``/``ci_hi`` (95 % bootstrap over the test vehicles of
     the fold mean), ``n_windows`` and ``n_vehicles`` of the subset.
     """
-    from replication.experiments.tables import RunPredictions, _baseline_specs, _model_specs
+    from replication.experiments.collect import RunPredictions, baseline_specs, model_specs
 
     preds = RunPredictions(results_dir) if preds is None else preds
     rows = []
     for split in profile.splits:
         for d in profile.durations:
             for model, kind in trajectory_models.items():
-                specs = (_model_specs(profile, model, d, split) if kind == "model"
-                         else _baseline_specs(profile, d, split))
+                specs = (model_specs(profile, model, d, split) if kind == "model"
+                         else baseline_specs(profile, d, split))
                 runs = [_model_axes(preds, s, model) for s in specs]
                 for subset in SUBSETS:
                     masks = [subset_mask(subset, a["lc_class"], a["time_to_lce"]) for a, _, _ in runs]

@@ -7,7 +7,7 @@ The paper smooths its trajectories with a centred filter, so a window's last
 observed position, velocity and acceleration use frames up to 0.43 s after the
 window end (docs/deviations.md, "Causal inputs"); the LCD start that defines
 the intention label is read off the same centred lateral velocity. The causal
-twin of a profile (:func:`replication.experiments.profiles.causal`) trains and
+twin of a profile (:func:`replication.profiles.causal`) trains and
 evaluates the same models on the same windows, labels and targets with inputs
 from the past only. This module sets the two Table 1s side by side from their
 saved test-set predictions (no retraining): for every model and baseline, D,
@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication import config, io, versions
+from replication import config, io, profiles, versions
 from replication.errors import InputError
-from replication.experiments import plan, profiles, tables
+from replication.experiments import collect, provenance, tables
+from replication.scheduling import plan
 from replication.experiments.metrics import rounded
 
 METRICS = (("intent", "acc"), ("lon", "rmse"), ("lat", "rmse"))
@@ -41,15 +42,15 @@ METRICS = (("intent", "acc"), ("lon", "rmse"), ("lat", "rmse"))
 def _cells(profile: profiles.Profile) -> list[tuple[str, str, str]]:
     """(model, source kind, task) of every row: the deep models' three tasks, then each baseline's."""
     rows = [(m, "model", t) for m in profile.models for t, _ in METRICS]
-    rows += [(m, "baselines", t) for m, tasks in tables.BASELINE_TASKS.items()
+    rows += [(m, "baselines", t) for m, tasks in collect.BASELINE_TASKS.items()
              for t in tasks if t != "intent" or m != "majority"]
     return rows
 
 
 def _specs(kind: str, model: str, profile: profiles.Profile, d: int, split: str) -> list[plan.RunSpec]:
     if kind == "model":
-        return tables._model_specs(profile, model, d, split)
-    return tables._baseline_specs(profile, d, split)
+        return collect.model_specs(profile, model, d, split)
+    return collect.baseline_specs(profile, d, split)
 
 
 def _same_windows(a, b, spec: plan.RunSpec, causal_dir: Path) -> None:
@@ -69,7 +70,7 @@ def lookahead_frame(paper: profiles.Profile, paper_dir: Path, causal: profiles.P
     paired bootstrap interval ``lo``/``hi`` and ``verdict`` (``worse``: causal inputs cost the model,
     ``better``: they help, ``not resolved``: the interval holds 0).
     """
-    paper_preds, causal_preds = tables.RunPredictions(paper_dir), tables.RunPredictions(causal_dir)
+    paper_preds, causal_preds = collect.RunPredictions(paper_dir), collect.RunPredictions(causal_dir)
     rows = []
     for split in paper.splits:
         for model, kind, task in _cells(paper):
@@ -130,26 +131,41 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
-    paper = profiles.get_profile(args.profile)
+    """``tmmoe lookahead``: the parsed arguments handed to :func:`write_lookahead`."""
+    write_lookahead(args.profile, results_dir=args.results_dir, causal_results_dir=args.causal_results_dir,
+                    out_dir=args.out_dir)
+    return 0
+
+
+def write_lookahead(profile: str = "fast", *, results_dir: str | Path | None = None,
+                    causal_results_dir: str | Path | None = None, out_dir: str | Path | None = None) -> Path:
+    """``lookahead.{csv,md}``: the Table 1 of ``profile`` (paper inputs) against its causal twin's, from both
+    tables' saved predictions; returns the Markdown file.
+
+    Args:
+        profile: the paper-input profile (its twin is ``<profile>-causal``).
+        results_dir: its results (``None``: the profile's). causal_results_dir: the twin's (``None``: its
+            profile's). out_dir: where the files go (``None``: ``results_dir``).
+    """
+    paper = profiles.get_profile(profile)
     if paper.inputs != "paper":
         raise InputError(f"profile '{paper.name}' already has causal inputs", column="--profile",
                          hint="name the paper-input profile (e.g. fast); its causal twin is found from it")
     causal = profiles.get_profile(paper.name + profiles.CAUSAL_SUFFIX)
-    profiles.fill_default_dirs(args, results_dir="results")
-    paper_dir = Path(args.results_dir)
+    paper_dir = Path(profiles.default_dir("results", paper.name) if results_dir is None else results_dir)
     # not RESULTS_DIR, which names the paper-input profile's directory
-    causal_dir = Path(args.causal_results_dir) if args.causal_results_dir else \
+    causal_dir = Path(causal_results_dir) if causal_results_dir else \
         config.ROOT / profiles.default_dirs(causal.name)["results"]
     runs = {}
     for prof, where in ((paper, paper_dir), (causal, causal_dir)):
         specs = plan.table1_runs(prof) + plan.baseline_runs(prof)
-        runs.update({f"{prof.name}/{k}": v for k, v in tables.read_runs(specs, where, prof).items()})
-    notes = tables.provenance_note(runs, versions.environment())
+        runs.update({f"{prof.name}/{k}": v for k, v in collect.read_runs(specs, where, prof).items()})
+    notes = provenance.provenance_note(runs, versions.environment())
     frame = lookahead_frame(paper, paper_dir, causal, causal_dir)
-    out = Path(args.out_dir) if args.out_dir else paper_dir
+    out = Path(out_dir) if out_dir else paper_dir
     md = lookahead_markdown(frame, paper, causal, notes)
     io.write_csv(out / "lookahead.csv", frame)
     io.write_text(out / "lookahead.md", md)
     print(md)
     print(f"wrote {out / 'lookahead.csv'} and lookahead.md")
-    return 0
+    return out / "lookahead.md"

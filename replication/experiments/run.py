@@ -40,10 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, datafiles, io, serving, versions
+from replication import config, datafiles, io, profiles, serving, versions
 from replication.errors import InputError
-from replication.experiments import checkpoint, dataset, lock, metrics, profiles, status, verify
-from replication.experiments.plan import RunFiles
+from replication.experiments import dataset, metrics
+from replication.scheduling import checkpoint, lock, status, verify
+from replication.scheduling.plan import RunFiles
 
 
 def set_threads(tf, threads: int) -> None:
@@ -223,26 +224,34 @@ def history_from_entries(entries: list[dict]) -> dict:
     return {k: [e.get(k) for e in entries] for k in keys}
 
 
-def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
+def train_and_evaluate(profile: str, model: str, duration: int, split: str, fold: int, *, out: str | Path,
+                       data_dir: str | Path, drop: str | None = None, verbose: int = 0) -> tuple[dict, list[float]]:
     """Train one run and write its model, predictions and history.
+
+    Args:
+        profile: the profile's name (:mod:`.profiles`).
+        model: ``tmmoe`` or ``lstm``. duration: D in s (3, 6 or 9). split: ``random`` or ``vehicle``.
+        fold: the fold of the training part. drop: a feature group removed (Table 2), or ``None``.
+        out: the result file ``X.json`` (not written here; its siblings are).
+        data_dir: the folder of ``samples_{D}s.npz``. verbose: Keras' own progress output (0, 1, 2).
 
     Returns:
         ``(result, epoch_seconds)``: the result dict (not yet written) and the
         wall time of each epoch.
     """
-    profile = profiles.get_profile(args.profile)
-    if args.model not in profiles.MODELS:
-        raise InputError(f"unknown model '{args.model}'", column="--model", hint="use tmmoe or lstm")
-    if args.duration not in config.INPUT_LENGTHS_S:
-        raise InputError(f"duration {args.duration} s is not one of {config.INPUT_LENGTHS_S}", column="--duration")
-    files = RunFiles.of(args.out)
+    profile = profiles.get_profile(profile)
+    if model not in profiles.MODELS:
+        raise InputError(f"unknown model '{model}'", column="--model", hint="use tmmoe or lstm")
+    if duration not in config.INPUT_LENGTHS_S:
+        raise InputError(f"duration {duration} s is not one of {config.INPUT_LENGTHS_S}", column="--duration")
+    files = RunFiles.of(out)
     name = files.result.stem
-    samples, part = dataset.prepare(args.data_dir, args.duration, profile, args.split, args.fold, args.drop)
+    samples, part = dataset.prepare(data_dir, duration, profile, split, fold, drop)
 
     import tensorflow as tf
 
     set_threads(tf, profile.threads)
-    seed = config.set_global_seed(run_seed(args.model, args.duration, args.split, args.fold, args.drop))
+    seed = config.set_global_seed(run_seed(model, duration, split, fold, drop))
 
     import keras
 
@@ -262,7 +271,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
 
     input_shape = x_fit.shape[1:]
     updates_per_epoch = -(-len(fit) // profile.batch_size)
-    if args.model == "tmmoe":
+    if model == "tmmoe":
         net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
     else:
         net = models.build_lstm(input_shape, **dict(profile.lstm_kwargs))
@@ -284,7 +293,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
           f"input {tuple(input_shape)}, up to {profile.epochs} epochs", flush=True)
     trainer.fit(x_fit, y_fit, validation_data=(x_val, y_val), epochs=profile.epochs,
                 batch_size=profile.batch_size, shuffle=True, callbacks=[schedule, log, backup],
-                verbose=args.verbose)
+                verbose=verbose)
 
     best = log.best
     weights = "last"
@@ -313,7 +322,7 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
 
     prob, lon, lat, test_metrics = predict(x_test, test)
     val_prob, *_, val_metrics = predict(x_val, val)
-    events = datafiles.load_events(args.data_dir)
+    events = datafiles.load_events(data_dir)
     lc_class, time_to_lce = datafiles.lane_change_timing(test, events)
 
     with io.atomic_path(files.model) as tmp:
@@ -329,8 +338,8 @@ def train_and_evaluate(args: argparse.Namespace) -> tuple[dict, list[float]]:
                  feature_names=samples.feature_names, **norm.as_arrays())
     io.write_json(files.history, history_from_entries(log.entries))
     result = {
-        "run": {"kind": "model", "name": name, "model": args.model, "duration": args.duration,
-                "split": args.split, "fold": args.fold, "drop": args.drop, "profile": profile.name,
+        "run": {"kind": "model", "name": name, "model": model, "duration": duration,
+                "split": split, "fold": fold, "drop": drop, "profile": profile.name,
                 "seed": seed},
         "profile": profile.as_dict(),
         "data": {"file": Path(samples.path).name, "n_fit": len(fit), "n_val": len(val), "n_test": len(test),
@@ -365,16 +374,37 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     lock.add_argument(parser)
 
 
+def run_model(profile: str, model: str, duration: int, split: str, fold: int, *, out: str | Path,
+              data_dir: str | Path | None = None, drop: str | None = None, verbose: int = 0,
+              if_locked: str = "wait") -> int:
+    """``tmmoe run`` as a call: train and write one run unless it is done, under the run's lock (no other
+    process trains it meanwhile), then one progress line. Returns the command's exit code
+    (:func:`replication.scheduling.lock.exit_code`).
+
+    Args: those of :func:`train_and_evaluate`; ``data_dir`` ``None`` is the profile's data folder;
+    ``if_locked``: ``wait`` for another holder of the run, or ``skip`` it.
+    """
+    profiles.get_profile(profile)
+    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
+    return status.run_unless_done_and_report(
+        profile, out, "run", lambda: train_and_write(profile, model, duration, split, fold, out=out, data_dir=data_dir,
+                                                     drop=drop, verbose=verbose), if_locked=if_locked)
+
+
 def command(args: argparse.Namespace) -> int:
-    """Train the run unless it is done; the run's lock keeps any other process from training it too."""
-    return status.run_once_and_report(args, "run", _train_and_write)
+    """``tmmoe run``: the parsed arguments handed to :func:`run_model`."""
+    return run_model(args.profile, args.model, args.duration, args.split, args.fold, out=args.out,
+                     data_dir=args.data_dir, drop=args.drop, verbose=args.verbose, if_locked=args.if_locked)
 
 
-def _train_and_write(args: argparse.Namespace) -> None:
-    files = RunFiles.of(args.out)
+def train_and_write(profile: str, model: str, duration: int, split: str, fold: int, *, out: str | Path,
+                    data_dir: str | Path, drop: str | None = None, verbose: int = 0) -> dict:
+    """:func:`train_and_evaluate`, then the timing and the result file (written last); returns the result."""
+    files = RunFiles.of(out)
     out = files.result
     start = time.perf_counter()
-    result, epoch_seconds = train_and_evaluate(args)
+    result, epoch_seconds = train_and_evaluate(profile, model, duration, split, fold, out=out, data_dir=data_dir,
+                                               drop=drop, verbose=verbose)
     wall = time.perf_counter() - start
     io.write_json(files.timing, {"wall_s": round(wall, 2),
                                                    "epoch_s": [round(s, 2) for s in epoch_seconds]})
@@ -385,3 +415,4 @@ def _train_and_write(args: argparse.Namespace) -> None:
     print(f"run {out.stem}: {result['training']['epochs_run']} epochs ({result['training']['stopped']}), "
           f"test acc {t['intent']['acc']:.4f}, "
           f"lon RMSE {t['lon']['rmse']:.3f} m, lat RMSE {t['lat']['rmse']:.3f} m [{wall:.1f} s]", flush=True)
+    return result

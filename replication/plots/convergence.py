@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, io
-from replication.experiments import profiles
+from replication import config, io, profiles
 from replication.experiments.control import TASKS, control_spec, report
 from replication.plots import style
 

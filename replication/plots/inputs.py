@@ -20,7 +20,8 @@ import pandas as pd
 from replication import io
 from replication.datafiles import EVENT_COLUMNS  # the events.csv contract
 from replication.errors import InputError
-from replication.experiments import dataset, plan, verify
+from replication.experiments import dataset
+from replication.scheduling import plan, verify
 from replication.processing import figure_data
 
 FIGURE_DURATION = 6   # paper, Figs. 10 and 11: "with 6s as input"

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from replication.errors import InputError
-from replication.experiments import profiles
+from replication import profiles
 from replication.plots import data_figures, inputs, result_figures, style
 from replication.processing import figure_data
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication import config, io
+from replication import io, paper
 from replication.data import raw_report
 
 
@@ -72,7 +72,7 @@ def processing_stats(candidates: pd.DataFrame, events: pd.DataFrame,
         "samples": {str(d): c for d, c in sample_counts.items()},
         "timings_s": {k: round(v, 2) for k, v in timings.items()},
         "realism": realism_stats(chain) if chain is not None else None,
-        "paper": {k: config.PAPER_NUMBERS[k] for k in ("vehicles_60min", "selected_vehicles", "lane_changers", "lcl",
+        "paper": {k: paper.DATASET[k] for k in ("vehicles_60min", "selected_vehicles", "lane_changers", "lcl",
                                                 "lcr", "lane_keepers_sampled", "mean_lcd_s", "mean_lce_s",
                                                 "mean_travel_time_s")},
     }

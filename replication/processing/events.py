@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from replication import config
+from replication import config, paper
 from replication.datafiles import EVENT_COLUMNS  # noqa: F401  (the events.csv contract, named here too)
 from replication.errors import InputError
 
@@ -181,7 +181,7 @@ def detect_lane_changes(steps: pd.DataFrame, lcd_rule: str = "literature") -> pd
     return out
 
 
-def select_vehicles(candidates: pd.DataFrame, n_lane_keepers: int = config.PAPER_NUMBERS["lane_keepers_sampled"]
+def select_vehicles(candidates: pd.DataFrame, n_lane_keepers: int = paper.DATASET["lane_keepers_sampled"]
                     ) -> pd.DataFrame:
     """All lane changers plus ``n_lane_keepers`` lane keepers drawn at random (seeded).
 

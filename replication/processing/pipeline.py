@@ -32,8 +32,8 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from replication import config, datafiles, io
-from replication.data import sources as data_sources
+from replication import config, datafiles, io, paper
+from replication.data import formats as data_formats
 from replication.errors import InputError
 from replication.processing import (
     data_report, figure_data, lane_reconstruction, neighbours, roadframe, samples, smoothing,
@@ -48,7 +48,7 @@ DEFAULT_LCD_STRIDE = 1   # every step inside the LCD stage (the only LCL/LCR lab
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--source", type=Path, default=config.DATA_DIR / "surrogate",
                         help="directory of CitySim trajectory CSVs and lane_markings.csv")
-    parser.add_argument("--format", choices=("auto",) + data_sources.FORMATS, default="auto",
+    parser.add_argument("--format", choices=("auto",) + data_formats.FORMATS, default="auto",
                         help="the dataset's format (default auto: detected by the files present)")
     parser.add_argument("--location", default=None,
                         help="NGSIM only: the location of a file that holds several (us-101, i-80, ...)")
@@ -61,7 +61,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                              f"(default {DEFAULT_LCD_STRIDE}; equal to --stride for a uniform grid)")
     parser.add_argument("--lcd-rule", choices=("literature", "paper"), default="literature",
                         help="LCD start: |v_lat| > 0.1 m/s (literature, default) or the paper's image-frame rule")
-    parser.add_argument("--lane-keepers", type=int, default=config.PAPER_NUMBERS["lane_keepers_sampled"],
+    parser.add_argument("--lane-keepers", type=int, default=paper.DATASET["lane_keepers_sampled"],
                         help="lane keepers drawn at random (seeded; default 400)")
     parser.add_argument("--durations", type=int, nargs="+", default=list(config.INPUT_LENGTHS_S),
                         help="input lengths D in seconds (default 3 6 9)")
@@ -93,7 +93,7 @@ class ChainResult:
 def run_chain(tracks: pd.DataFrame, markings: pd.DataFrame, *, durations=config.INPUT_LENGTHS_S,
               stride: int = DEFAULT_STRIDE, lcd_stride: int | None = DEFAULT_LCD_STRIDE,
               lcd_rule: str = "literature",
-              lane_keepers: int = config.PAPER_NUMBERS["lane_keepers_sampled"], progress: bool = False,
+              lane_keepers: int = paper.DATASET["lane_keepers_sampled"], progress: bool = False,
               markings_path: str = "lane_markings.csv", causal: bool = True) -> ChainResult:
     """The whole chain in memory (no files).
 
@@ -190,7 +190,7 @@ def _check_settings(source: Path, fmt: str, stride: int, lcd_stride: int, lane_k
 
 def process(source: str | Path, data_dir: str | Path, *, fmt: str = "auto", location: str | None = None,
             durations=config.INPUT_LENGTHS_S, stride: int = DEFAULT_STRIDE, lcd_stride: int = DEFAULT_LCD_STRIDE,
-            lcd_rule: str = "literature", lane_keepers: int = config.PAPER_NUMBERS["lane_keepers_sampled"],
+            lcd_rule: str = "literature", lane_keepers: int = paper.DATASET["lane_keepers_sampled"],
             implausible: str = "error", progress: bool = True) -> str:
     """The paper's processing from a dataset folder to the files of ``data_dir`` (``tmmoe data``).
 
@@ -201,7 +201,7 @@ def process(source: str | Path, data_dir: str | Path, *, fmt: str = "auto", loca
     Args:
         source: the dataset folder (CitySim CSVs and ``lane_markings.csv``, highD or NGSIM files).
         data_dir: where the outputs go.
-        fmt: ``auto`` or one of :data:`replication.data.sources.FORMATS`. location: NGSIM only.
+        fmt: ``auto`` or one of :data:`replication.data.formats.FORMATS`. location: NGSIM only.
         durations, stride, lcd_stride, lcd_rule, lane_keepers: as :func:`run_chain`.
         implausible: ``error`` or ``drop`` for a physically implausible vehicle.
         progress: show the progress bar.
@@ -221,7 +221,7 @@ def process(source: str | Path, data_dir: str | Path, *, fmt: str = "auto", loca
     # Every input is validated before anything is written: the files, their
     # plausibility, the lane reconstruction and every sample (the reader cache
     # is written only after all of that).
-    read = data_sources.read_source(source, fmt, cache_dir=data_dir / ".cache", implausible=implausible,
+    read = data_formats.read_source(source, fmt, cache_dir=data_dir / ".cache", implausible=implausible,
                                     location=location)
     tracks, markings = read.tracks, read.markings
     read_s = time.perf_counter() - t0

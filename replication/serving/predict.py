@@ -175,7 +175,7 @@ def _model_path(path: Path) -> tuple[Path, dict | None]:
     if kind != "model":
         raise InputError(f"not the result of a model run (kind {kind!r}); baselines save no model", path=path,
                          column="run.kind", hint="pass a tmmoe_* or lstm_* run")
-    from replication.experiments import verify
+    from replication.scheduling import verify
     # the companions as the run wrote them; the model archive (missing, cut short) is checked by io.load_keras
     verify.verify_run(path, result, model=False)
     return path.with_suffix(".keras"), result

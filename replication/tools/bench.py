@@ -45,14 +45,13 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, io, serving
+from replication import config, io, paper, serving
 from replication.tools import check_install
 from replication.errors import InputError
 
-PAPER_FOLDS, PAPER_EPOCHS, PAPER_MODELS = 10, 200, ("tmmoe", "lstm")
 LABELS = {"tmmoe": "TMMOE", "lstm": "LSTM baseline"}
-VEHICLES = config.PAPER_NUMBERS["selected_vehicles"]   # 1047
-TRAVEL_STEPS = int(config.PAPER_NUMBERS["mean_travel_time_s"] * config.STEP_HZ)   # 26 s -> 260 steps
+VEHICLES = paper.DATASET["selected_vehicles"]   # 1047
+TRAVEL_STEPS = int(paper.DATASET["mean_travel_time_s"] * config.STEP_HZ)   # 26 s -> 260 steps
 
 
 def configure_parser(parser) -> None:
@@ -218,7 +217,7 @@ def paper_profile_seconds(counts: dict, train_sps: dict, infer_sps: dict) -> dic
     for (model_name, d), sps in train_sps.items():
         n = counts[d]
         epoch = 0.8 * 0.9 * n / sps + 0.8 * 0.1 * n / infer_sps[(model_name, d)]
-        out[(model_name, d)] = PAPER_FOLDS * PAPER_EPOCHS * epoch
+        out[(model_name, d)] = paper.FOLDS * paper.EPOCHS * epoch
     return out
 
 
@@ -264,17 +263,17 @@ def command(args) -> int:
 
     # training throughput
     sps, models = {}, {}
-    for name in PAPER_MODELS:
+    for name in paper.MODELS:
         sps[name], models[name] = training_throughput(name, steps, features, batch, repeats, quick=quick)
         print(f"training throughput {LABELS[name] + ':':14} {sps[name]:9.1f} samples/s")
     if args.jit:
-        for name in PAPER_MODELS:
+        for name in paper.MODELS:
             jit_sps, _ = training_throughput(name, steps, features, batch, repeats, jit=True, quick=quick)
             print(f"training throughput {LABELS[name]} + XLA: {jit_sps:9.1f} samples/s")
 
     # inference latency: the XLA-compiled call (replication.serving.Predictor's path)
     lat = {(name, b): latency_paths(models[name], b, 10 if quick else 50, ["xla"])["xla"]
-           for name in PAPER_MODELS for b in (1, batch)}
+           for name in paper.MODELS for b in (1, batch)}
     for b in (1, batch):
         print(f"inference latency batch {b}: TMMOE {lat['tmmoe', b] * 1000:8.2f} ms, LSTM "
               f"{lat['lstm', b] * 1000:8.2f} ms  (XLA tf.function; TMMOE {b / lat['tmmoe', b]:.0f} samples/s)")
@@ -282,7 +281,7 @@ def command(args) -> int:
         import tempfile
 
         with tempfile.TemporaryDirectory() as tmp:
-            for name in PAPER_MODELS:
+            for name in paper.MODELS:
                 paths = latency_paths(models[name], 1, 10 if quick else 50,
                                       ["predictor", "compiled", "xla", "saved_model", "predict", "eager"], Path(tmp))
                 print(f"batch-1 latency {LABELS[name]}: " + ", ".join(f"{k} {v * 1000:.2f} ms" for k, v in paths.items()))
@@ -299,10 +298,10 @@ def command(args) -> int:
     train, infer = {}, {}
     for d in config.INPUT_LENGTHS_S:
         scale = steps / (d * config.STEP_HZ)
-        for name in PAPER_MODELS:
+        for name in paper.MODELS:
             train[(name, d)], infer[(name, d)] = sps[name] * scale, batch / lat[name, batch] * scale
     est = paper_profile_seconds(counts, train, infer)
-    print(f"paper profile (Table 1: {PAPER_FOLDS} folds x {PAPER_EPOCHS} epochs x 2 models x 3 lengths): "
+    print(f"paper profile (Table 1: {paper.FOLDS} folds x {paper.EPOCHS} epochs x 2 models x 3 lengths): "
           f"estimated {_fmt_s(sum(est.values()))}")
     print("  per (model, D): " + ", ".join(f"{m} {d}s {_fmt_s(s)}" for (m, d), s in sorted(est.items())))
     print(f"  samples: {count_source}; epoch = 72% train + 8% validation; other D scaled linearly in T")

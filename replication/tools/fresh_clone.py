@@ -74,7 +74,7 @@ def _differences(a: Path, b: Path) -> tuple[int, list[str]]:
     differs from it (one sentence each)."""
     import pandas as pd
 
-    from replication.experiments.tables import PROVENANCE
+    from replication.experiments.provenance import PROVENANCE
 
     if a.suffix == ".csv":
         x = pd.read_csv(a, dtype=str, keep_default_na=False)

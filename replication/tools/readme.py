@@ -18,11 +18,15 @@ wrote.
     make table1 table2 && make readme      # regenerate, then commit README.md and docs/results/
 
 The result tables among them (:data:`RUN_TABLES`) say which commit their runs
-were made at (:data:`replication.experiments.tables.PROVENANCE`).
+were made at (:data:`replication.experiments.provenance.PROVENANCE`).
 :func:`check_provenance` (``tmmoe readme --check``, and a test of ``make
 test``) fails when the code that makes results (:data:`RESULT_CODE`) changed
 between that commit and HEAD, or the runs were made from uncommitted code:
-the README then no longer shows what HEAD produces.
+the README then no longer shows what HEAD produces. A change that moves code
+without changing a result is shown so by ``tmmoe equivalence``
+(:mod:`replication.tools.equivalence`): its record in ``docs/equivalence/``
+links the two commits, and a table made at one counts for the other
+(:func:`equivalent_to_head`).
 """
 
 from __future__ import annotations
@@ -50,10 +54,13 @@ RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                # serving's modules before they moved to replication/serving/
                ":(exclude)replication/predict.py", ":(exclude)replication/serving.py",
                ":(exclude)replication/registration.py",
+               ":(exclude)replication/scheduling/engine.py", ":(exclude)replication/scheduling/status.py",
+               # their paths before scheduling moved to replication/scheduling/
                ":(exclude)replication/experiments/engine.py", ":(exclude)replication/experiments/status.py")
 """Git pathspec of the code whose change changes a result: data, processing, models, the protocol,
 the package's dependencies; not the figures, the tooling, serving or scheduling."""
-TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/horizons.py",
+TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/collect.py",
+              "replication/experiments/provenance.py", "replication/experiments/horizons.py",
               "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py",
               "replication/experiments/lookahead.py")
 """Modules that only read finished runs and render tables: no run imports them."""
@@ -63,6 +70,7 @@ RUN_KIND_EXCLUDES = {
     "model runs": TABLE_ONLY + ANALYSIS_ONLY + ("replication/experiments/baselines.py",
                                                 "replication/experiments/kalman.py", "replication/experiments/idm.py"),
     "baselines runs": TABLE_ONLY + ANALYSIS_ONLY + ("replication/models", "replication/experiments/run.py",
+                                                    "replication/scheduling/checkpoint.py",
                                                     "replication/experiments/checkpoint.py"),
     "runs": (),                 # tables made before they named the kind of their runs: all the result code
     "rendered at": ANALYSIS_ONLY,   # the process that wrote the table: all the result code but the analyses
@@ -154,17 +162,51 @@ def _code_of(text: str) -> str | None:
     return ast.dump(tree, include_attributes=False)
 
 
-def _same_code(root: Path, commit: str, path: str) -> bool:
-    """Whether ``path`` differs between ``commit`` and HEAD in its docstrings and comments only."""
+def _same_code(root: Path, commit: str, path: str, other: str = "HEAD") -> bool:
+    """Whether ``path`` differs between ``commit`` and ``other`` in its docstrings and comments only."""
     from replication.versions import git_output
 
     if not path.endswith(".py"):
         return False
-    old, new = git_output(root, "show", f"{commit}:{path}"), git_output(root, "show", f"HEAD:{path}")
+    old, new = git_output(root, "show", f"{commit}:{path}"), git_output(root, "show", f"{other}:{path}")
     if old is None or new is None:
         return False
     a, b = _code_of(old), _code_of(new)
     return a is not None and a == b
+
+
+def code_changes(root: Path, commit: str, other: str, scope: tuple[str, ...]) -> list[str] | None:
+    """The files of ``scope`` (a git pathspec) whose code differs between ``commit`` and ``other``
+    (docstrings and comments aside); ``None`` when either commit is not in this checkout's history."""
+    from replication.versions import git_output
+
+    changed = git_output(root, "diff", "--name-only", commit, other, "--", *scope)
+    if changed is None:
+        return None
+    return [f for f in changed.splitlines() if not _same_code(root, commit, f, other)]
+
+
+def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
+    """Whether records of ``tmmoe equivalence`` (:mod:`replication.tools.equivalence`) link ``commit`` to
+    HEAD: a chain of commits ``commit = X0, ..., Xn`` where each step goes through one record ``(A, B)``
+    whose ``A`` has ``X``'s code in ``scope`` (and ``B`` is the next ``X``), and ``Xn`` has HEAD's code."""
+    from replication.tools import equivalence
+    from replication.versions import git_output
+
+    pairs = equivalence.records(root)
+    start = (git_output(root, "rev-parse", "--verify", "--quiet", f"{commit}^{{commit}}") or commit).strip()
+    seen, todo = {start}, [start]
+    while todo:
+        x = todo.pop()
+        for a, b in pairs:
+            for p, q in ((a, b), (b, a)):
+                if q in seen or code_changes(root, x, p, scope) != []:
+                    continue
+                if code_changes(root, q, "HEAD", scope) == []:
+                    return True
+                seen.add(q)
+                todo.append(q)
+    return False
 
 
 def imported_modules(root: Path, entry: str) -> set[str]:
@@ -206,8 +248,7 @@ def imported_modules(root: Path, entry: str) -> set[str]:
 def check_provenance(root: Path) -> list[str]:
     """Problems (one sentence each) with the provenance of the README's run tables; empty when every
     one was made from clean code that equals HEAD's result code."""
-    from replication.experiments.tables import PROVENANCE
-    from replication.versions import git_output
+    from replication.experiments.provenance import PROVENANCE
 
     problems = []
     texts = {doc: (root / doc).read_text() for doc in DOCUMENTS if (root / doc).is_file()}
@@ -231,12 +272,11 @@ def check_provenance(root: Path) -> list[str]:
                                 "commit, regenerate, `make readme`")
             scope = RESULT_CODE + tuple(f":(exclude){p}" for p in RUN_KIND_EXCLUDES[kind])
             for commit in COMMIT.findall(m["commits"]):
-                changed = git_output(root, "diff", "--name-only", commit, "HEAD", "--", *scope)
-                if changed is None:
+                files = code_changes(root, commit, "HEAD", scope)
+                if files is None:
                     problems.append(f"{source}: commit {commit} of its {kind} is not in this checkout's history")
                     continue
-                files = [f for f in changed.splitlines() if not _same_code(root, commit, f)]
-                if files:
+                if files and not equivalent_to_head(root, commit, scope):
                     what = {"rendered at": "the code that renders it", "experiments run at": "the code that made it"
                             }.get(kind, f"the code of its {kind}")
                     problems.append(f"{source}: {what} changed since commit {commit} "

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config
+from replication import config, paper
 from replication.data import freeway_b
 
 # --- road --------------------------------------------------------------------
-SEGMENT_M = config.PAPER_NUMBERS["segment_length_m"]   # 680 m observed
-LANES = config.PAPER_NUMBERS["lanes_per_direction"]    # 3
+SEGMENT_M = paper.DATASET["segment_length_m"]   # 680 m observed
+LANES = paper.DATASET["lanes_per_direction"]    # 3
 LANE_W = dict(freeway_b.geometry().lane_width_m)   # measured on the real lines: {"eb": ~3.59, "wb": ~3.49}
 MEDIAN_M = freeway_b.geometry().median_m           # measured between the two median edge lines: ~3.05 m
 UPSTREAM_M = 650.0               # approach outside the image

@@ -239,14 +239,14 @@ class RunLock:
         self.release()
 
 
-def run_once(out: str | Path, label: str, work, wait: bool = True) -> str:
+def run_unless_done(out: str | Path, label: str, work, wait: bool = True) -> str:
     """Run ``work()`` for the run whose result file is ``out``, unless it is done or running elsewhere.
 
     Returns ``"done"`` (the result existed, possibly after waiting for
     another holder), ``"locked"`` (another live process holds the run and
     ``wait`` is false) or ``"ran"``.
     """
-    from replication.experiments.plan import RunFiles
+    from replication.scheduling.plan import RunFiles
 
     files = RunFiles.of(out)
     if files.result.exists():
@@ -278,7 +278,7 @@ def add_argument(parser) -> None:
 
 
 def exit_code(outcome: str, if_locked: str) -> int:
-    """The exit code of a command that called :func:`run_once` (see :func:`add_argument`)."""
+    """The exit code of a command that called :func:`run_unless_done` (see :func:`add_argument`)."""
     if if_locked == "wait" or outcome == "ran":
         return 0
     return EXIT_LOCKED if outcome == "locked" else EXIT_DONE_ELSEWHERE

@@ -38,9 +38,9 @@ import sys
 import time
 from pathlib import Path
 
-from replication import datafiles
+from replication import datafiles, profiles
 from replication.errors import InputError
-from replication.experiments import lock, plan, profiles, status
+from replication.scheduling import lock, plan, status
 
 TABLE_RUNS = {"table1": ("Table 1", "baselines"), "table2": ("Table 2",)}
 LOCKED_RETRY_S = 5.0

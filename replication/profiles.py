@@ -24,7 +24,7 @@ import os
 import sys
 from pathlib import Path
 
-from replication import config
+from replication import config, paper
 from replication.errors import InputError
 
 MODELS: tuple[str, ...] = ("tmmoe", "lstm")
@@ -140,9 +140,9 @@ class Profile:
 
 PAPER = Profile(
     name="paper",
-    folds=10,
-    epochs=200,
-    batch_size=256,
+    folds=paper.FOLDS,
+    epochs=paper.EPOCHS,
+    batch_size=paper.BATCH_SIZE,
     patience=None,
 )
 """The paper's protocol: 8:2 random split, 10 folds, 200 epochs, batch 256, Adam,
@@ -261,7 +261,7 @@ def default_dirs(name: str, citysim: bool = False, source: str = "citysim") -> d
     NGSIM (``make ... SOURCE_DIR= SOURCE_FORMAT=highd|ngsim``, ``citysim=True,
     source=...``) the same under their own name. The
     Makefile reads these from ``profiles.mk``, generated from this function
-    (``python -m replication.experiments.profiles > replication/experiments/profiles.mk``,
+    (``python -m replication.profiles > replication/profiles.mk``,
     checked by the tests); the commands use them when no directory is given.
     """
     get_profile(name)
@@ -306,8 +306,8 @@ def make_fragment() -> str:
                f"{d['figures'].as_posix()} {PROFILES[name].sim_minutes}"
 
     return "\n".join([
-        "# Generated from replication/experiments/profiles.py by",
-        "#   python -m replication.experiments.profiles > replication/experiments/profiles.mk",
+        "# Generated from replication/profiles.py by",
+        "#   python -m replication.profiles > replication/profiles.mk",
         "# (tests/test_protocol.py checks that it is current). Per profile: data, results and",
         "# figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row, or",
         "# the HIGHD_/NGSIM_ row with SOURCE_FORMAT=highd|ngsim.",

@@ -23,7 +23,7 @@ import zipfile
 from pathlib import Path
 
 from replication.errors import InputError
-from replication.experiments.plan import RunFiles
+from replication.scheduling.plan import RunFiles
 
 CHECKED = ("predictions", "history")
 """Companions whose digest the result file records (the model is checked by its zip CRCs)."""
@@ -121,7 +121,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     """Check every finished run of the profile; the first damaged file stops with its rebuild command."""
-    from replication.experiments import plan, profiles
+    from replication import profiles
+    from replication.scheduling import plan
 
     profile = profiles.get_profile(args.profile)
     results_dir = Path(profiles.fill_default_dirs(args, results_dir="results").results_dir)

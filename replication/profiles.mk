@@ -1,5 +1,5 @@
-# Generated from replication/experiments/profiles.py by
-#   python -m replication.experiments.profiles > replication/experiments/profiles.mk
+# Generated from replication/profiles.py by
+#   python -m replication.profiles > replication/profiles.mk
 # (tests/test_protocol.py checks that it is current). Per profile: data, results and
 # figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row, or
 # the HIGHD_/NGSIM_ row with SOURCE_FORMAT=highd|ngsim.

@@ -26,7 +26,8 @@ import json
 import time
 from pathlib import Path
 
-from replication.experiments import lock, plan, profiles
+from replication import profiles
+from replication.scheduling import lock, plan
 
 
 def table_runs(profile: profiles.Profile) -> dict[str, list[plan.RunSpec]]:
@@ -167,17 +168,15 @@ def report(profile_name: str, out: str | Path) -> None:
     print(progress_line(summary(profile, out.parent.parent)), flush=True)
 
 
-def run_once_and_report(args, kind: str, work) -> int:
-    """The body of ``tmmoe run`` and ``tmmoe baselines``: ``work(args)`` unless the
-    run is done, under the run's lock (:func:`replication.experiments.lock.run_once`:
-    no other process does the same run meanwhile), then one progress line.
-    ``args.data_dir`` left unset is the profile's data directory.
+def run_unless_done_and_report(profile: str, out: str | Path, kind: str, work, if_locked: str = "wait") -> int:
+    """The body of ``tmmoe run`` and ``tmmoe baselines``: ``work()`` unless the run whose result file is
+    ``out`` is done, under the run's lock (:func:`replication.scheduling.lock.run_unless_done`: no other
+    process does the same run meanwhile), then one progress line of ``profile``'s runs. Returns the exit
+    code (:func:`replication.scheduling.lock.exit_code`; ``if_locked``: ``wait`` or ``skip``).
     """
-    profiles.get_profile(args.profile)
-    profiles.fill_default_dirs(args, data_dir="data")
-    if_locked = getattr(args, "if_locked", "wait")
-    outcome = lock.run_once(args.out, kind, lambda: work(args), wait=if_locked == "wait")
-    report(args.profile, args.out)
+    profiles.get_profile(profile)
+    outcome = lock.run_unless_done(out, kind, work, wait=if_locked == "wait")
+    report(profile, out)
     return lock.exit_code(outcome, if_locked)
 
 

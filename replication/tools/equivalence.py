@@ -1,0 +1,278 @@
+"""Whether two commits make the same results (``tmmoe equivalence``, ``make equivalence``).
+
+The README's run tables name the commits of their runs, and
+:func:`replication.tools.readme.check_provenance` fails when the result code
+changed since then. A change that only moves or renames code (a module split
+in two, a function given keyword arguments) changes the result code but none
+of its results; retraining every run to show that costs hours. This command
+shows it directly: it clones both commits, runs the smoke pipeline in each
+(:data:`PIPELINE`: the surrogate, both processings, every run of Table 1 and
+Table 2 on both inputs, the tables, the look-ahead and the diagnosis), and
+compares every file they write (:func:`compare_trees`). Only when nothing
+differs does it write a record, ``docs/equivalence/OLD-NEW.md``, which the
+provenance check reads: a table made at a commit equivalent to one whose
+result code equals HEAD's is what HEAD makes.
+
+    make equivalence OLD=ecf800f              # the commit of the README's runs against HEAD
+    tmmoe equivalence --old ecf800f --new HEAD --dir /tmp/tmmoe-equivalence
+
+What is compared, file by file (the two sides written under different folders):
+
+* arrays (``.npz``): every array, exactly (dtype, shape and values);
+* results (``.json``): every field but those that say when, where and how
+  long (:data:`VOLATILE_KEYS`);
+* tables and text (``.csv``, ``.md``, ``.txt``): every line, but the
+  provenance line (which names the commits), wall-time columns and a
+  Markdown section on wall time (the data report's);
+* everything else (the surrogate's CSVs, SUMO's files): every byte.
+
+Left out (:data:`SKIPPED`): make's own markers and fragments, logs, timing
+files, saved models and checkpoints (their zip and HDF5 containers hold dates;
+the predictions they make are compared instead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import fnmatch
+import json
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+from replication import config, io, versions
+from replication.errors import InputError
+
+PIPELINE: tuple[tuple[str, ...], ...] = (
+    ("tables", "PROFILE=smoke", "RESULTS_DIR={out}/smoke"),
+    ("table1", "PROFILE=smoke-causal", "RESULTS_DIR={out}/smoke-causal"),
+    ("lookahead", "PROFILE=smoke", "RESULTS_DIR={out}/smoke", "CAUSAL_RESULTS_DIR={out}/smoke-causal"),
+    ("diagnosis", "PROFILE=smoke", "RESULTS_DIR={out}/smoke"),
+)
+"""The make goals run in each clone, in order, with ``DATA_DIR={out}/data`` and :data:`SIM_MINUTES`."""
+SIM_MINUTES = 4
+"""Minutes of surrogate traffic (the smoke figures' length, tests/figure_fixtures.py)."""
+SKIPPED = (".done", ".source", ".cache", "installed", "*.mk", "*.tmp", "*.log", "*.keras", "*.timing.json",
+           "*timings.csv", "*.ckpt*", "*checkpoint*", "*.lock")
+"""File and folder names (shell patterns) that say nothing about a result (``.cache``: the reader's cache,
+named by the source file's modification time)."""
+VOLATILE_KEYS = frozenset({"environment", "wall_s", "timings_s", "seconds", "date", "started", "finished",
+                           "elapsed_s", "host", "pid", "path", "command"})
+"""Keys of a result file that say when, where or how long, not what (dropped at any depth)."""
+WALL_COLUMNS = re.compile(r"wall|elapsed", re.I)
+"""A CSV or Markdown-table column, or a Markdown section heading, that holds wall times."""
+RECORD_DIR = Path("docs") / "equivalence"
+RECORD = re.compile(r"^Equivalent: commit `(?P<old>[0-9a-f]{40})` and commit `(?P<new>[0-9a-f]{40})`", re.M)
+
+
+def _skipped(rel: Path) -> bool:
+    return any(fnmatch.fnmatch(part, pat) for part in rel.parts for pat in SKIPPED)
+
+
+def _strip(value):
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items() if k not in VOLATILE_KEYS}
+    if isinstance(value, list):
+        return [_strip(v) for v in value]
+    return value
+
+
+def _lines(text: str) -> list[tuple[int, str]]:
+    """``(line number, text)`` of every line of a Markdown file but the provenance line, the body of a
+    section whose heading names wall time, and the wall-time columns of its tables."""
+    from replication.experiments.provenance import PROVENANCE
+
+    out, in_wall_section, drop, in_table = [], False, [], False
+    for i, ln in enumerate(text.splitlines()):
+        if ln.startswith(PROVENANCE):
+            continue
+        if ln.startswith("#"):
+            in_wall_section = bool(WALL_COLUMNS.search(ln))
+        elif in_wall_section:
+            continue
+        if ln.startswith("|"):
+            cells = ln.strip().strip("|").split("|")
+            if not in_table:              # a table's first row is its header
+                drop = [j for j, c in enumerate(cells) if WALL_COLUMNS.search(c)]
+            in_table = True
+            ln = "|".join(c for j, c in enumerate(cells) if j not in drop)
+        else:
+            in_table = False
+        out.append((i + 1, ln))
+    return out
+
+
+def _csv_rows(text: str) -> list[tuple[int, list[str]]]:
+    """``(line number, cells)`` of every row, the wall-time columns left out."""
+    import csv
+    import io as _io
+
+    rows = list(csv.reader(_io.StringIO(text)))
+    if not rows:
+        return []
+    keep = [i for i, name in enumerate(rows[0]) if not WALL_COLUMNS.search(name)]
+    return [(n + 1, [r[i] for i in keep if i < len(r)]) for n, r in enumerate(rows)]
+
+
+def difference(a: Path, b: Path, root_a: Path, root_b: Path) -> str | None:
+    """How ``b`` differs from ``a`` (one sentence), or ``None`` when they hold the same result.
+
+    Text is compared with each side's own folder written as ``<out>`` (a file may name where it lies).
+    """
+    import numpy as np
+
+    if a.suffix == ".npz":
+        with np.load(a, allow_pickle=False) as x, np.load(b, allow_pickle=False) as y:
+            if sorted(x.files) != sorted(y.files):
+                return f"arrays {sorted(y.files)} against {sorted(x.files)}"
+            for key in x.files:
+                p, q = x[key], y[key]
+                if p.dtype != q.dtype or p.shape != q.shape or not np.array_equal(p, q, equal_nan=p.dtype.kind in "fc"):
+                    return f"array '{key}' differs"
+        return None
+    raw_a, raw_b = a.read_bytes(), b.read_bytes()
+    if a.suffix not in (".json", ".csv", ".md", ".txt"):
+        return None if raw_a == raw_b else f"{len(raw_b):,} bytes differ from {len(raw_a):,}"
+    ta = raw_a.decode().replace(str(root_a), "<out>")
+    tb = raw_b.decode().replace(str(root_b), "<out>")
+    if a.suffix == ".json":
+        x, y = _strip(json.loads(ta)), _strip(json.loads(tb))
+        return None if x == y else "its fields differ (" + ", ".join(
+            sorted(k for k in set(x) | set(y) if x.get(k) != y.get(k))[:5]) + ")" if isinstance(x, dict) \
+            and isinstance(y, dict) else (None if x == y else "its content differs")
+    if a.suffix == ".csv":
+        x, y = _csv_rows(ta), _csv_rows(tb)
+    else:
+        x, y = _lines(ta), _lines(tb)
+    if [t for _, t in x] == [t for _, t in y]:
+        return None
+    if len(x) != len(y):
+        return f"{len(y)} lines against {len(x)}"
+    n = next(i for (i, p), (_, q) in zip(x, y) if p != q)
+    return f"line {n} differs"
+
+
+def compare_trees(a: Path, b: Path) -> tuple[int, list[str]]:
+    """Every result file under ``a`` against the one at the same place under ``b``: how many were
+    compared, and the differences (one sentence each, the file named; a file on one side only counts)."""
+    def files(root: Path) -> set[Path]:
+        return {p.relative_to(root) for p in root.rglob("*") if p.is_file() and not _skipped(p.relative_to(root))}
+
+    fa, fb = files(a), files(b)
+    out = [f"{rel}: only in {a}" for rel in sorted(fa - fb)] + [f"{rel}: only in {b}" for rel in sorted(fb - fa)]
+    for rel in sorted(fa & fb):
+        why = difference(a / rel, b / rel, a, b)
+        if why:
+            out.append(f"{rel}: {why}")
+    return len(fa & fb), out
+
+
+def _full(root: Path, rev: str) -> str:
+    full = versions.git_output(root, "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}")
+    if not full:
+        raise InputError(f"names no commit of this checkout ({rev!r})", column="--old/--new",
+                         hint="give a commit hash or a ref, e.g. `--old ecf800f`")
+    return full.strip()
+
+
+def build(root: Path, commit: str, work: Path, log) -> tuple[Path, float]:
+    """Clone ``root`` at ``commit`` into ``work/src`` and run :data:`PIPELINE` there with this checkout's
+    environment; the outputs lie in ``work/out``. Returns the output folder and the wall time."""
+    src, out = work / "src", work / "out"
+    subprocess.run(["git", "clone", "-q", "--no-checkout", str(root), str(src)], check=True)
+    subprocess.run(["git", "-C", str(src), "checkout", "-q", commit], check=True)
+    venv = root / ".venv"
+    if not (venv / "bin" / "tmmoe").is_file():
+        raise InputError("has no installed environment (.venv/bin/tmmoe)", path=root, hint="run `make install`")
+    (src / ".venv").symlink_to(venv)
+    out.mkdir(parents=True)
+    stamp = out / "installed"
+    stamp.touch()
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DATA_DIR", "RESULTS_DIR", "FIGURES_DIR", "PROFILE", "MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    env.update(PYTHONPATH=str(src), TF_CPP_MIN_LOG_LEVEL="3")   # the clone's package, not the installed one
+    start = time.perf_counter()
+    for goal, *variables in PIPELINE:
+        cmd = ["make", "--no-print-directory", "-j", "2", goal, f"DATA_DIR={out}/data", f"SIM_MINUTES={SIM_MINUTES}",
+               f"STAMP={stamp}", *[v.format(out=out) for v in variables]]
+        log.write(f"$ {' '.join(cmd)}\n")
+        log.flush()
+        rc = subprocess.run(cmd, cwd=src, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
+        if rc != 0:
+            raise InputError(f"`make {goal}` failed at commit {commit[:12]} (exit {rc})", path=log.name,
+                             hint="read the log; a commit from before `make lookahead` cannot be compared")
+    return out, time.perf_counter() - start
+
+
+def render_record(old: str, new: str, compared: int, walls: tuple[float, float], date: str) -> str:
+    goals = "; ".join("make " + " ".join(g) for g in PIPELINE)
+    return (f"# Commits `{old[:12]}` and `{new[:12]}` make the same results\n\n"
+            f"Checked by `tmmoe equivalence --old {old[:12]} --new {new[:12]}` on {date}: both commits cloned, "
+            f"the smoke pipeline run in each ({goals}; {SIM_MINUTES} minutes of surrogate traffic; "
+            f"{walls[0]:.0f} s and {walls[1]:.0f} s), and every file they wrote compared "
+            "(replication/tools/equivalence.py says how). None differs: a table made at either commit is "
+            "what the other makes, and `tmmoe readme --check` counts them as one.\n\n"
+            f"Equivalent: commit `{old}` and commit `{new}`, {compared} files compared, none differing.\n")
+
+
+def records(root: Path) -> list[tuple[str, str]]:
+    """The ``(old, new)`` full commit pairs of the records in ``docs/equivalence/``."""
+    folder = root / RECORD_DIR
+    pairs = []
+    for path in sorted(folder.glob("*.md")) if folder.is_dir() else ():
+        pairs += [(m["old"], m["new"]) for m in RECORD.finditer(path.read_text())]
+    return pairs
+
+
+def equivalent_to(root: Path, commit: str) -> list[str]:
+    """Every commit that a chain of records links to ``commit`` (full hashes; ``commit`` itself first)."""
+    full = versions.git_output(root, "rev-parse", "--verify", "--quiet", f"{commit}^{{commit}}")
+    start = full.strip() if full else commit
+    pairs = records(root)
+    seen, todo = [start], [start]
+    while todo:
+        c = todo.pop()
+        for a, b in pairs:
+            for x, y in ((a, b), (b, a)):
+                if x == c and y not in seen:
+                    seen.append(y)
+                    todo.append(y)
+    return seen
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--old", required=True, help="the commit the README's runs were made at")
+    parser.add_argument("--new", default="HEAD", help="the commit to compare it with (default HEAD)")
+    parser.add_argument("--dir", type=Path, default=Path("/tmp/tmmoe-equivalence"),
+                        help="scratch folder for the two clones and their outputs (must not exist)")
+    parser.add_argument("--root", type=Path, default=config.ROOT, help="repository root (default: this checkout)")
+
+
+def command(args: argparse.Namespace) -> int:
+    root = args.root
+    old, new = _full(root, args.old), _full(root, args.new)
+    if args.dir.exists():
+        raise InputError("exists already", path=args.dir, hint="remove it or give another --dir")
+    args.dir.mkdir(parents=True)
+    outs, walls = [], []
+    with open(args.dir / "pipeline.log", "w") as log:
+        for label, commit in (("old", old), ("new", new)):
+            print(f"{label}: {commit[:12]}: the smoke pipeline in {args.dir / label} ...", flush=True)
+            out, wall = build(root, commit, args.dir / label, log)
+            outs.append(out)
+            walls.append(wall)
+    compared, diffs = compare_trees(*outs)
+    if diffs:
+        print(f"{len(diffs)} of {compared} files differ between {old[:12]} and {new[:12]}; no record written:")
+        for d in diffs[:40]:
+            print(f"  {d}")
+        return 1
+    text = render_record(old, new, compared, tuple(walls), datetime.date.today().isoformat())
+    path = root / RECORD_DIR / f"{old[:12]}-{new[:12]}.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    io.write_text(path, text)
+    print(f"{compared} files identical; wrote {path} (commit it)")
+    return 0
