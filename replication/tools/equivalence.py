@@ -164,7 +164,7 @@ def compare_trees(a: Path, b: Path) -> tuple[int, list[str]]:
     fa, fb = files(a), files(b)
     out = [f"{rel}: only in {a}" for rel in sorted(fa - fb)] + [f"{rel}: only in {b}" for rel in sorted(fb - fa)]
     for rel in sorted(fa & fb):
-        why = difference(a / rel, b / rel, a, b)
+        why = difference(a / rel, b / rel, a.resolve(), b.resolve())
         if why:
             out.append(f"{rel}: {why}")
     return len(fa & fb), out
@@ -247,23 +247,37 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--old", required=True, help="the commit the README's runs were made at")
     parser.add_argument("--new", default="HEAD", help="the commit to compare it with (default HEAD)")
     parser.add_argument("--dir", type=Path, default=Path("/tmp/tmmoe-equivalence"),
-                        help="scratch folder for the two clones and their outputs (must not exist)")
+                        help="scratch folder: one clone and its outputs per commit (DIR/<commit>/), a finished one "
+                             "reused by a later comparison with the same commit")
     parser.add_argument("--root", type=Path, default=config.ROOT, help="repository root (default: this checkout)")
+
+
+def built(root: Path, commit: str, scratch: Path) -> tuple[Path, float]:
+    """The pipeline's outputs of ``commit`` (:func:`build`), made once in ``scratch/<commit>/`` and reused."""
+    work = scratch / commit[:12]
+    done = work / "built"
+    if done.is_file():
+        return work / "out", float(done.read_text())
+    if work.exists():
+        import shutil
+
+        shutil.rmtree(work)          # an interrupted build: start again
+    work.mkdir(parents=True)
+    with open(work / "pipeline.log", "w") as log:
+        out, wall = build(root, commit, work, log)
+    done.write_text(f"{wall:.1f}\n")
+    return out, wall
 
 
 def command(args: argparse.Namespace) -> int:
     root = args.root
     old, new = _full(root, args.old), _full(root, args.new)
-    if args.dir.exists():
-        raise InputError("exists already", path=args.dir, hint="remove it or give another --dir")
-    args.dir.mkdir(parents=True)
     outs, walls = [], []
-    with open(args.dir / "pipeline.log", "w") as log:
-        for label, commit in (("old", old), ("new", new)):
-            print(f"{label}: {commit[:12]}: the smoke pipeline in {args.dir / label} ...", flush=True)
-            out, wall = build(root, commit, args.dir / label, log)
-            outs.append(out)
-            walls.append(wall)
+    for label, commit in (("old", old), ("new", new)):
+        print(f"{label}: {commit[:12]}: the smoke pipeline in {args.dir / commit[:12]} ...", flush=True)
+        out, wall = built(root, commit, args.dir)
+        outs.append(out)
+        walls.append(wall)
     compared, diffs = compare_trees(*outs)
     if diffs:
         print(f"{len(diffs)} of {compared} files differ between {old[:12]} and {new[:12]}; no record written:")
