@@ -119,6 +119,7 @@ surrogate: $(SURROGATE)/.done ## simulate the SUMO FreewayB surrogate (SIM_MINUT
 
 $(SURROGATE)/.done: $(STAMP) $(wildcard replication/data/surrogate/*.py) replication/data/freeway_b.py \
                    replication/data/citysim_lanes/FreewayBLanes.npy replication/data/lane_markings.py \
+                   replication/data/lane_outlines.py \
                    replication/data/line_fit.py
 	$(TMMOE) simulate --out $(SURROGATE) --minutes $(SIM_MINUTES)
 	touch $@

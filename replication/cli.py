@@ -27,7 +27,7 @@ from typing import Callable, NamedTuple
 
 from replication.serving import predict
 from replication.tools import bench, equivalence, fresh_clone, readme
-from replication.data import lane_markings, surrogate
+from replication.data import lane_outlines, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
 from replication.experiments import baselines, diagnosis, lookahead, run, tables
 from replication.scheduling import engine, status, verify
@@ -46,7 +46,7 @@ class Command(NamedTuple):
 COMMANDS: dict[str, Command] = {
     "simulate": Command(surrogate.configure_parser, surrogate.command,
                         "simulate the SUMO FreewayB surrogate in CitySim schema"),
-    "convert-lanes": Command(lane_markings.configure_parser, lane_markings.command,
+    "convert-lanes": Command(lane_outlines.configure_parser, lane_outlines.command,
                              "convert a CitySim lane .npy (pickle) into lane_markings.csv (opt-in)"),
     "data": Command(pipeline.configure_parser, pipeline.command,
                     "run the paper's processing chain: events, samples, data report"),

@@ -9,7 +9,8 @@ import pytest
 
 from replication import cli
 from replication.data import surrogate
-from replication.data.lane_markings import convert_lanes, read_lane_markings
+from replication.data.lane_markings import read_lane_markings
+from replication.data.lane_outlines import convert_lanes
 from replication.errors import InputError
 
 

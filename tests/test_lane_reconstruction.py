@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from replication.data import line_fit
 from replication.errors import InputError
 from replication.processing import lane_reconstruction
 from test_processing_toys import LEFT, W, make_markings, line_offsets, vehicle, EDGE_Y0
@@ -112,8 +113,8 @@ def test_reconstructed_edge_is_smooth_so_straight_driving_has_no_lateral_velocit
 def test_smooth_line_is_exact_for_straight_points_and_handles_one_point():
     s = np.array([0.0, 100.0, 250.0, 600.0])
     grid = np.linspace(-10, 700, 50)
-    np.testing.assert_allclose(lane_reconstruction.smooth_line(s, 2.0 + 0.01 * s, grid, 80.0), 2.0 + 0.01 * grid, atol=1e-9)
-    np.testing.assert_allclose(lane_reconstruction.smooth_line(s[:1], np.array([3.0]), grid, 80.0), 3.0)
+    np.testing.assert_allclose(line_fit.smooth_line(s, 2.0 + 0.01 * s, grid, 80.0), 2.0 + 0.01 * grid, atol=1e-9)
+    np.testing.assert_allclose(line_fit.smooth_line(s[:1], np.array([3.0]), grid, 80.0), 3.0)
 
 
 def test_edge_extends_linearly_beyond_the_marking_points():

@@ -95,7 +95,7 @@ def test_tmmoe_data_on_the_smoke_surrogate(tmp_path_factory):
 
 def test_lane_keeper_table_leaves_edge_causes_out_of_its_steady_share():
     """The steady column drops wide excursions, slow steps and track ends, nothing else."""
-    from replication.processing import data_report
+    from replication.processing import realism
 
     rows = []
     for car, (amp, speed) in enumerate([(0.1, 25.0), (0.6, 25.0), (0.1, 12.0)]):
@@ -105,7 +105,7 @@ def test_lane_keeper_table_leaves_edge_causes_out_of_its_steady_share():
                                   "lane": 0, "lane_width": 3.75, "v_lon": speed,
                                   "v_lat": np.gradient(d, t)}))
     steps = pd.concat(rows, ignore_index=True)
-    r = data_report.lane_keeper_lateral(steps, np.ones(len(steps), bool))
+    r = realism.lane_keeper_lateral(steps, np.ones(len(steps), bool))
     steady = sum(row["steady_steps"] for row in r["by_position"])
     # car 0 only (car 1 spans 1.2 m, car 2 drives 12 m/s), without its first and last 1.5 s
     assert steady == int(((t >= 1.5) & (t <= t[-1] - 1.5)).sum())

@@ -194,9 +194,11 @@ def test_command_modules_do_not_import_tensorflow():
 
 
 # --- one real run (TMMOE or LSTM trained by Keras) --------------------------------------
-def _run_args(data_dir, out, model="lstm", split="vehicle", fold=0, drop=None):
-    return argparse.Namespace(profile="smoke", model=model, duration=3, split=split, fold=fold, drop=drop,
-                              data_dir=str(data_dir), out=str(out), verbose=0)
+def _run(data_dir, out, model="lstm", split="vehicle", fold=0, drop=None) -> int:
+    """``tmmoe run`` of a smoke run at D = 3 s, as its library call."""
+    from replication.experiments import run
+
+    return run.run_model("smoke", model, 3, split, fold, out=out, data_dir=data_dir, drop=drop)
 
 
 @pytest.fixture(scope="module")
@@ -207,11 +209,9 @@ def data_dir(tmp_path_factory):
 @pytest.mark.e2e
 @pytest.mark.slow
 def test_run_writes_all_outputs_and_is_reproducible(data_dir, tmp_path, capsys):
-    from replication.experiments import run
-
     out1, out2 = tmp_path / "a" / "lstm_3s_vehicle_f0.json", tmp_path / "b" / "lstm_3s_vehicle_f0.json"
-    assert run.command(_run_args(data_dir, out1)) == 0
-    assert run.command(_run_args(data_dir, out2)) == 0
+    assert _run(data_dir, out1) == 0
+    assert _run(data_dir, out2) == 0
     assert out1.read_bytes() == out2.read_bytes()
     assert RunFiles.of(out1).history.read_bytes() == RunFiles.of(out2).history.read_bytes()
     result = json.loads(out1.read_text())
@@ -232,7 +232,7 @@ def test_run_writes_all_outputs_and_is_reproducible(data_dir, tmp_path, capsys):
     assert "wall" not in out1.read_text()
     # rerun: the finished run is skipped
     capsys.readouterr()
-    assert run.command(_run_args(data_dir, out1)) == 0
+    assert _run(data_dir, out1) == 0
     assert "done already" in capsys.readouterr().out
 
 
@@ -256,21 +256,17 @@ def interrupting(*a, **k):
     log.on_epoch_begin = on_epoch_begin
     return log
 run.make_protocol_log = interrupting
-import argparse
-args = argparse.Namespace(profile="smoke", model="lstm", duration=3, split="vehicle", fold=1, drop=None,
-                          data_dir={str(data_dir)!r}, out={str(out)!r}, verbose=0)
 try:
-    run.command(args)
+    run.run_model("smoke", "lstm", 3, "vehicle", 1, out={str(out)!r}, data_dir={str(data_dir)!r})
 except KeyboardInterrupt:
     sys.exit(3)
 """
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 3, r.stderr[-2000:]
-    from replication.experiments import run
 
     state = RunFiles.of(out).partial
     assert not out.exists() and (state / "log.json").exists() and (state / "backup").exists()
-    assert run.command(_run_args(data_dir, out, fold=1)) == 0
+    assert _run(data_dir, out, fold=1) == 0
     history = json.loads(RunFiles.of(out).history.read_text())
     assert history["epoch"] == [0, 1]
     # only epoch 1 ran in the resumed process: it restarted from the backup, not from scratch

@@ -15,7 +15,8 @@ import pytest
 
 from replication import config
 from replication.data import freeway_b, surrogate
-from replication.data.lane_markings import convert_lanes, outline_sides, read_lane_markings
+from replication.data.lane_markings import read_lane_markings
+from replication.data.lane_outlines import convert_lanes, outline_sides
 from replication.errors import InputError
 from replication.processing import events, lane_reconstruction, roadframe, smoothing
 from test_processing_toys import event_times_by_hand

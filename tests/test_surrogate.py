@@ -79,7 +79,7 @@ def test_camera_lays_the_road_on_the_real_freeway_b_lines():
 
 def test_lane_markings_are_the_real_freeway_b_picks(tmp_path):
     from replication.data.freeway_b import LANE_FILE
-    from replication.data.lane_markings import convert_lanes
+    from replication.data.lane_outlines import convert_lanes
     a = surrogate.lane_markings()
     pd.testing.assert_frame_equal(a, surrogate.lane_markings())
     assert a["lineId"].nunique() == 8
@@ -256,7 +256,7 @@ def test_small_run_schema_and_realism(sim2):
 @pytest.mark.e2e
 def test_small_run_has_wander_varied_lane_changes_and_no_fixed_position_artefact(sim2):
     from replication.processing import pipeline
-    from replication.processing import data_report as proc_report
+    from replication.processing import realism as proc_report
 
     d = sim2[0]
     meta = json.loads((d / surrogate.SETTINGS_FILE).read_text())

@@ -74,7 +74,7 @@ def test_table1_means_sds_intervals_paper_values_and_baseline_verdicts(results):
 
 def test_table1_markdown_claims_horizons_anticipation_and_command(results, capsys):
     args = argparse.Namespace(table="table1", profile="smoke", results_dir=str(results), quiet=False,
-                              data_dir=str(results / "data"))
+                              data_dir=str(results / "data"), allow_missing=False)
     assert tables.command(args) == 0
     printed = capsys.readouterr().out
     md = (results / "table1.md").read_text()
@@ -110,7 +110,8 @@ def test_table1_markdown_claims_horizons_anticipation_and_command(results, capsy
     assert (curve.lo <= curve.recall + 1e-9).all() and (curve.recall <= curve.hi + 1e-9).all()
     assert "Recall 1 s" in (results / "anticipation.md").read_text()
     csv = (results / "table1.csv").read_bytes()
-    assert tables.command(args) == 0
+    # the library call under the command: the same tables
+    assert tables.make_table("table1", "smoke", results_dir=results, data_dir=results / "data", quiet=True) == 0
     assert (results / "table1.csv").read_bytes() == csv and (results / "table1.md").read_text() == md
     assert (results / "table1.timings.csv").exists()
 
@@ -186,9 +187,7 @@ def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(re
     assert t3["mean"] == pytest.approx(2.0) and pd.isna(t3["best_baseline"])
     assert _get(f, split="random", model="ridge", duration_s=3, task="lon", metric="rmse")["missing"]
 
-    args = argparse.Namespace(profile="smoke", results_dir=str(results), table="table1", quiet=False,
-                              allow_missing=True)
-    assert tables.command(args) == 0
+    assert tables.make_table("table1", "smoke", results_dir=results, allow_missing=True) == 0
     out = capsys.readouterr().out
     assert out.startswith("PARTIAL: 2 of 36 runs are missing")
     assert "| missing | missing | missing |" in out
@@ -204,12 +203,10 @@ def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(re
     assert _get(t2, split="random", removed="conflict", task="intent", metric="acc")["missing"]
     c = _get(t2, split="random", removed="coupling", task="intent", metric="acc")
     assert not c["missing"] and c["removing"] == "worse"
-    args.table = "table2"
-    assert tables.command(args) == 0
+    assert tables.make_table("table2", "smoke", results_dir=results, allow_missing=True) == 0
     out = capsys.readouterr().out
     assert "| Conflict indicator | Inte | missing | -- | -- |" in out and "conflict indicator: missing" in out
 
     # without --allow-missing the error stays
-    args.allow_missing = False
     with pytest.raises(InputError, match="1 of 12 run files are missing"):
-        tables.command(args)
+        tables.make_table("table2", "smoke", results_dir=results)

@@ -1,4 +1,4 @@
-"""Run files are checked against the digests their result file records (experiments/verify.py)."""
+"""Run files are checked against the digests their result file records (scheduling/verify.py)."""
 
 from __future__ import annotations
 

@@ -78,7 +78,7 @@ def _outlines_px() -> list[np.ndarray]:
 @functools.lru_cache(maxsize=1)
 def _lines_px() -> pd.DataFrame:
     """The 8 marking lines of the real file (``lineId, x, y`` in image px), as convert-lanes picks them."""
-    from replication.data.lane_markings import polygons_to_markings
+    from replication.data.lane_outlines import polygons_to_markings
     m = polygons_to_markings(_outlines_px())              # px in, px out (the units pass through)
     return m.rename(columns={"x_ft": "x", "y_ft": "y"})
 

@@ -262,7 +262,7 @@ def evaluate_and_write(profile: str, duration: int, split: str, fold: int, *, ou
         "environment": versions.environment(),
     }
     io.write_json(RunFiles.of(out).timing, {"wall_s": round(time.perf_counter() - start, 2)})
-    result["files"] = verify.digests(out)       # checked by every reader (experiments/verify.py)
+    result["files"] = verify.digests(out)       # checked by every reader (scheduling/verify.py)
     io.write_json(out, result)
     b = result["baselines"]
     print(f"baselines {out.stem}: test acc majority {b['majority']['intent']['acc']:.4f} "

@@ -408,7 +408,7 @@ def train_and_write(profile: str, model: str, duration: int, split: str, fold: i
     wall = time.perf_counter() - start
     io.write_json(files.timing, {"wall_s": round(wall, 2),
                                                    "epoch_s": [round(s, 2) for s in epoch_seconds]})
-    result["files"] = verify.digests(out)       # checked by every reader (experiments/verify.py)
+    result["files"] = verify.digests(out)       # checked by every reader (scheduling/verify.py)
     io.write_json(out, result)
     shutil.rmtree(files.partial, ignore_errors=True)
     t = result["test"]

@@ -26,8 +26,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from replication.errors import InputError
 from replication import profiles
+from replication.errors import InputError
 from replication.plots import data_figures, inputs, result_figures, style
 from replication.processing import figure_data
 
@@ -135,15 +135,25 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list", action="store_true", help="list the figures and exit")
 
 
-def draw(fig: Figure, args: argparse.Namespace, cache: dict):
-    """The matplotlib figure ``fig`` drawn from the files ``args`` point to."""
+@dataclass(frozen=True)
+class FigureInputs:
+    """Where a figure reads from: the data, the runs, and the split and fold of the runs drawn."""
+
+    data_dir: Path
+    results_dir: Path
+    split: str = "random"
+    fold: int = 0
+
+
+def draw(fig: Figure, where: FigureInputs, cache: dict):
+    """The matplotlib figure ``fig`` drawn from the files ``where`` points to."""
     if fig.module == "data_figures":
         if "view" not in cache:
-            cache["view"] = inputs.load_data(args.data_dir)
+            cache["view"] = inputs.load_data(where.data_dir)
         return getattr(data_figures, fig.name)(cache["view"])
 
     def run(model: str) -> Path:
-        return inputs.run_path(args.results_dir, model, inputs.FIGURE_DURATION, args.split, args.fold)
+        return inputs.run_path(where.results_dir, model, inputs.FIGURE_DURATION, where.split, where.fold)
 
     tmmoe, lstm = run("tmmoe"), run("lstm")
     if fig.name == "fig10_convergence":
@@ -151,41 +161,56 @@ def draw(fig: Figure, args: argparse.Namespace, cache: dict):
     if fig.name == "fig11_roc":
         return result_figures.fig11_roc(tmmoe, lstm)
     if fig.name == "fig12_longitudinal":
-        return result_figures.fig12_longitudinal(tmmoe, lstm, args.data_dir)
+        return result_figures.fig12_longitudinal(tmmoe, lstm, where.data_dir)
     if fig.name == "fig13_lateral":
-        return result_figures.fig13_lateral(tmmoe, lstm, args.data_dir)
+        return result_figures.fig13_lateral(tmmoe, lstm, where.data_dir)
     if fig.name == "fig14_rmse_horizon":
-        base = inputs.baselines_path(args.results_dir, inputs.FIGURE_DURATION, args.split, args.fold)
+        base = inputs.baselines_path(where.results_dir, inputs.FIGURE_DURATION, where.split, where.fold)
         return result_figures.fig14_rmse_horizon({"tmmoe": tmmoe, "lstm": lstm}, base)
     if fig.name == "fig15_gate_weights":
-        return result_figures.fig15_gate_weights(tmmoe, args.data_dir)
+        return result_figures.fig15_gate_weights(tmmoe, where.data_dir)
     if fig.name == "fig16_sigmas":
         return result_figures.fig16_sigmas(tmmoe)
     if fig.name == "fig17_lead_time":
-        return result_figures.fig17_lead_time(Path(args.results_dir) / "anticipation_curve.csv", args.split)
+        return result_figures.fig17_lead_time(Path(where.results_dir) / "anticipation_curve.csv", where.split)
     raise AssertionError(fig.name)  # every entry of FIGURES is handled above
 
 
 def command(args: argparse.Namespace) -> int:
+    """``tmmoe figures``: the parsed arguments handed to :func:`draw_figures` (``--list``: the figures)."""
     if args.list:
         for f in FIGURES:
             print(f"{f.name:28s} {f.caption}; reads {', '.join(f.reads)}")
         return 0
-    profile = profiles.get_profile(args.profile)
-    profiles.fill_default_dirs(args, data_dir="data", results_dir="results", figures_dir="figures")
-    if args.split not in profile.splits:
-        raise InputError(f"split '{args.split}' is not run by profile '{profile.name}'", column="--split",
-                         hint=f"use one of: {', '.join(profile.splits)}")
-    if args.fold not in profile.fold_ids:
-        raise InputError(f"fold {args.fold} is not one of the folds {list(profile.fold_ids)} that profile "
-                         f"'{profile.name}' runs", column="--fold")
-    chosen = resolve(args.only)
-    cache: dict = {}
-    for fig in chosen:
-        start = time.perf_counter()
-        paths = style.save(draw(fig, args, cache), args.figures_dir, fig.name)
-        print(f"figures: {paths[0].with_suffix('.{png,pdf}')} [{time.perf_counter() - start:.1f} s]", flush=True)
+    draw_figures(args.profile, split=args.split, fold=args.fold, data_dir=args.data_dir, results_dir=args.results_dir,
+                 figures_dir=args.figures_dir, only=args.only)
     return 0
+
+
+def draw_figures(profile: str = "fast", *, split: str = "random", fold: int = 0, data_dir: str | Path | None = None,
+                 results_dir: str | Path | None = None, figures_dir: str | Path | None = None,
+                 only=None) -> list[Path]:
+    """Draw the figures (all of :data:`FIGURES`, or ``only`` those) of ``profile``'s data and runs of one split
+    and fold into ``figures_dir`` (PNG and PDF); folders ``None`` are the profile's. Returns the PNGs."""
+    p = profiles.get_profile(profile)
+    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
+    results_dir = profiles.default_dir("results", profile) if results_dir is None else results_dir
+    figures_dir = profiles.default_dir("figures", profile) if figures_dir is None else figures_dir
+    if split not in p.splits:
+        raise InputError(f"split '{split}' is not run by profile '{p.name}'", column="--split",
+                         hint=f"use one of: {', '.join(p.splits)}")
+    if fold not in p.fold_ids:
+        raise InputError(f"fold {fold} is not one of the folds {list(p.fold_ids)} that profile "
+                         f"'{p.name}' runs", column="--fold")
+    where = FigureInputs(Path(data_dir), Path(results_dir), split, fold)
+    cache: dict = {}
+    drawn = []
+    for fig in resolve(only):
+        start = time.perf_counter()
+        paths = style.save(draw(fig, where, cache), figures_dir, fig.name)
+        print(f"figures: {paths[0].with_suffix('.{png,pdf}')} [{time.perf_counter() - start:.1f} s]", flush=True)
+        drawn.append(paths[0])
+    return drawn
 
 
 def main(argv: list[str] | None = None) -> int:
