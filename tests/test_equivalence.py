@@ -105,3 +105,19 @@ def test_a_record_links_two_commits_for_the_provenance_check_and_a_later_change_
 def test_a_commit_that_is_not_there_is_refused_with_the_flag_and_an_example(tmp_path):
     with pytest.raises(InputError, match=r"--old/--new.*names no commit.*nosuchref.*--old ecf800f"):
         equivalence._full(tmp_path if (tmp_path / ".git").exists() else readme.config.ROOT, "nosuchref")
+
+
+@pytest.mark.e2e
+def test_every_profile_is_written_beside_the_pipeline_so_a_change_to_fast_alone_shows(tmp_path):
+    from replication import config, profiles
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        d.mkdir()
+        equivalence.write_profiles(config.ROOT, d)
+    got = json.loads((a / "profiles.json").read_text())
+    assert set(got) == set(profiles.PROFILES) and got["fast"]["epochs"] == profiles.FAST.epochs
+    assert equivalence.compare_trees(a, b) == (1, [])
+    got["fast"]["epochs"] += 1
+    (b / "profiles.json").write_text(json.dumps(got))
+    assert equivalence.compare_trees(a, b)[1] == ["profiles.json: its fields differ (fast)"]

@@ -7,8 +7,10 @@ in two, a function given keyword arguments) changes the result code but none
 of its results; retraining every run to show that costs hours. This command
 shows it directly: it clones both commits, runs the smoke pipeline in each
 (:data:`PIPELINE`: the surrogate, both processings, every run of Table 1 and
-Table 2 on both inputs, the tables, the look-ahead and the diagnosis), and
-compares every file they write (:func:`compare_trees`). Only when nothing
+Table 2 on both inputs, the tables, the look-ahead and the diagnosis), writes
+every profile's settings beside it (the README's tables come from ``fast``,
+not ``smoke``: :data:`PROFILES_SCRIPT`), and compares every file they write
+(:func:`compare_trees`). Only when nothing
 differs does it write a record, ``docs/equivalence/OLD-NEW.md``, which the
 provenance check reads: a table made at a commit equivalent to one whose
 result code equals HEAD's is what HEAD makes.
@@ -178,6 +180,26 @@ def _full(root: Path, rev: str) -> str:
     return full.strip()
 
 
+PROFILES_SCRIPT = """
+import json, sys
+try:
+    from replication import profiles
+except ImportError:                      # before the profiles moved to the package's root
+    from replication.experiments import profiles
+json.dump({n: p.as_dict() for n, p in sorted(profiles.PROFILES.items())}, sys.stdout, indent=1, sort_keys=True)
+"""
+"""Every profile's settings, written as ``profiles.json``: the smoke pipeline runs one profile, the README's
+tables another, so a change to the ``fast`` profile alone shows here."""
+
+
+def write_profiles(src: Path, out: Path) -> None:
+    """``out/profiles.json``: :data:`PROFILES_SCRIPT` run with the package of the clone ``src``."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    text = subprocess.run([str(src / ".venv" / "bin" / "python"), "-c", PROFILES_SCRIPT], cwd=src, env=env,
+                          check=True, capture_output=True, text=True).stdout
+    (out / "profiles.json").write_text(text)
+
+
 def build(root: Path, commit: str, work: Path, log) -> tuple[Path, float]:
     """Clone ``root`` at ``commit`` into ``work/src`` and run :data:`PIPELINE` there with this checkout's
     environment; the outputs lie in ``work/out``. Returns the output folder and the wall time."""
@@ -204,6 +226,7 @@ def build(root: Path, commit: str, work: Path, log) -> tuple[Path, float]:
         if rc != 0:
             raise InputError(f"`make {goal}` failed at commit {commit[:12]} (exit {rc})", path=log.name,
                              hint="read the log; a commit from before `make lookahead` cannot be compared")
+    write_profiles(src, out)
     return out, time.perf_counter() - start
 
 
@@ -257,6 +280,8 @@ def built(root: Path, commit: str, scratch: Path) -> tuple[Path, float]:
     work = scratch / commit[:12]
     done = work / "built"
     if done.is_file():
+        if not (work / "out" / "profiles.json").is_file():      # a build from before the profiles were compared
+            write_profiles(work / "src", work / "out")
         return work / "out", float(done.read_text())
     if work.exists():
         import shutil
