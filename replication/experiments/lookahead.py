@@ -31,9 +31,9 @@ import pandas as pd
 
 from replication import config, io, profiles, versions
 from replication.errors import InputError
-from replication.experiments import collect, provenance, tables
-from replication.scheduling import plan
+from replication.experiments import bootstrap, collect, provenance, tables
 from replication.experiments.metrics import rounded
+from replication.scheduling import plan
 
 METRICS = (("intent", "acc"), ("lon", "rmse"), ("lat", "rmse"))
 """The Table 1 metrics compared: intention accuracy, lon and lat RMSE over the 3 s horizon."""
@@ -80,7 +80,7 @@ def lookahead_frame(paper: profiles.Profile, paper_dir: Path, causal: profiles.P
                 sub = None if kind == "model" else model
                 a, c = paper_preds.cell(sa, task, sub), causal_preds.cell(sc, task, sub)
                 _same_windows(a, c, sc[0], causal_dir)
-                cmp = tables.bootstrap.compare(c, a, metric, paper.bootstrap, ("lookahead", model, task, d, split))
+                cmp = bootstrap.compare(c, a, metric, paper.bootstrap, ("lookahead", model, task, d, split))
                 rows.append({"split": split, "model": model, "duration_s": d, "task": task, "metric": metric,
                              "paper": rounded(cmp["b"]), "causal": rounded(cmp["a"]), "diff": rounded(cmp["diff"]),
                              "lo": rounded(cmp["lo"]), "hi": rounded(cmp["hi"]), "verdict": cmp["verdict"],
