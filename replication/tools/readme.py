@@ -32,6 +32,7 @@ links the two commits, and a table made at one counts for the other
 from __future__ import annotations
 
 import argparse
+import functools
 import re
 from pathlib import Path
 
@@ -177,13 +178,25 @@ def _same_code(root: Path, commit: str, path: str, other: str = "HEAD") -> bool:
 
 def code_changes(root: Path, commit: str, other: str, scope: tuple[str, ...]) -> list[str] | None:
     """The files of ``scope`` (a git pathspec) whose code differs between ``commit`` and ``other``
-    (docstrings and comments aside); ``None`` when either commit is not in this checkout's history."""
+    (docstrings and comments aside); ``None`` when either commit is not in this checkout's history.
+    Each answer is kept for the process (the tables share their commits)."""
     from replication.versions import git_output
 
-    changed = git_output(root, "diff", "--name-only", commit, other, "--", *scope)
+    ids = [git_output(root, "rev-parse", "--verify", "--quiet", f"{c}^{{commit}}") for c in (commit, other)]
+    if None in ids:
+        return None
+    found = _code_changes(str(root), ids[0].strip(), ids[1].strip(), tuple(scope))   # by hash: HEAD moves
+    return None if found is None else list(found)
+
+
+@functools.lru_cache(maxsize=None)
+def _code_changes(root: str, commit: str, other: str, scope: tuple[str, ...]) -> tuple[str, ...] | None:
+    from replication.versions import git_output
+
+    changed = git_output(Path(root), "diff", "--name-only", commit, other, "--", *scope)
     if changed is None:
         return None
-    return [f for f in changed.splitlines() if not _same_code(root, commit, f, other)]
+    return tuple(f for f in changed.splitlines() if not _same_code(Path(root), commit, f, other))
 
 
 def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
