@@ -348,7 +348,7 @@ test: lint ## the lint, then the whole test suite: unit, e2e and slow tests, TES
 lint: $(STAMP) ## ruff on the package and the tests (pycodestyle, pyflakes; configuration in pyproject.toml)
 	$(VENV)/bin/ruff check replication tests
 
-test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit, 75-100 s on 2 cores)
+test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit, about 2.5 min on 2 cores)
 	$(PY) -m pytest -q -m unit
 
 # ---------------------------------------------------------------- housekeeping
