@@ -116,7 +116,9 @@ def test_every_profile_is_written_beside_the_pipeline_so_a_change_to_fast_alone_
         d.mkdir()
         equivalence.write_profiles(config.ROOT, d)
     got = json.loads((a / "profiles.json").read_text())
-    assert set(got) == set(profiles.PROFILES) and got["fast"]["epochs"] == profiles.FAST.epochs
+    # the package's own profiles (another test of this process may have registered one more)
+    assert {"smoke", "fast", "control", "paper", "fast-causal"} <= set(got) <= set(profiles.PROFILES)
+    assert got["fast"]["epochs"] == profiles.FAST.epochs
     assert equivalence.compare_trees(a, b) == (1, [])
     got["fast"]["epochs"] += 1
     (b / "profiles.json").write_text(json.dumps(got))

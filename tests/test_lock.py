@@ -79,7 +79,7 @@ def test_a_holder_waits_for_a_live_lock_and_gets_it_when_released(tmp_path):
     first = lock.RunLock(path)
     first.acquire()
     proc = subprocess.Popen([sys.executable, "-c",
-                             "import sys; from replication.experiments import lock; "
+                             "import sys; from replication.scheduling import lock; "
                              "l = lock.RunLock(sys.argv[1], poll=0.05); l.acquire(); print('got'); l.release()",
                              str(path)], stdout=subprocess.PIPE, text=True)
     time.sleep(1.0)
