@@ -142,9 +142,11 @@ def difference(a: Path, b: Path, root_a: Path, root_b: Path) -> str | None:
     tb = raw_b.decode().replace(str(root_b), "<out>")
     if a.suffix == ".json":
         x, y = _strip(json.loads(ta)), _strip(json.loads(tb))
-        return None if x == y else "its fields differ (" + ", ".join(
-            sorted(k for k in set(x) | set(y) if x.get(k) != y.get(k))[:5]) + ")" if isinstance(x, dict) \
-            and isinstance(y, dict) else (None if x == y else "its content differs")
+        if x == y:
+            return None
+        if not (isinstance(x, dict) and isinstance(y, dict)):
+            return "its content differs"
+        return "its fields differ (" + ", ".join(sorted(k for k in set(x) | set(y) if x.get(k) != y.get(k))[:5]) + ")"
     if a.suffix == ".csv":
         x, y = _csv_rows(ta), _csv_rows(tb)
     else:
@@ -172,12 +174,17 @@ def compare_trees(a: Path, b: Path) -> tuple[int, list[str]]:
     return len(fa & fb), out
 
 
+def commit_id(root: Path, rev: str) -> str | None:
+    """The full hash of the commit ``rev`` names in the checkout ``root`` (a hash, a ref, ``HEAD``), or ``None``."""
+    return versions.git_output(root, "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}") or None
+
+
 def _full(root: Path, rev: str) -> str:
-    full = versions.git_output(root, "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}")
-    if not full:
+    full = commit_id(root, rev)
+    if full is None:
         raise InputError(f"names no commit of this checkout ({rev!r})", column="--old/--new",
                          hint="give a commit hash or a ref, e.g. `--old ecf800f`")
-    return full.strip()
+    return full
 
 
 PROFILES_SCRIPT = """
@@ -213,9 +220,9 @@ def build(root: Path, commit: str, work: Path, log) -> tuple[Path, float]:
     out.mkdir(parents=True)
     stamp = out / "installed"
     stamp.touch()
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("DATA_DIR", "RESULTS_DIR", "FIGURES_DIR", "PROFILE", "MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    env.update(PYTHONPATH=str(src), TF_CPP_MIN_LOG_LEVEL="3")   # the clone's package, not the installed one
+    from replication.tools.fresh_clone import clone_env
+
+    env = clone_env(PYTHONPATH=str(src), TF_CPP_MIN_LOG_LEVEL="3")   # the clone's package, not the installed one
     start = time.perf_counter()
     for goal, *variables in PIPELINE:
         cmd = ["make", "--no-print-directory", "-j", "2", goal, f"DATA_DIR={out}/data", f"SIM_MINUTES={SIM_MINUTES}",
@@ -248,22 +255,6 @@ def records(root: Path) -> list[tuple[str, str]]:
     for path in sorted(folder.glob("*.md")) if folder.is_dir() else ():
         pairs += [(m["old"], m["new"]) for m in RECORD.finditer(path.read_text())]
     return pairs
-
-
-def equivalent_to(root: Path, commit: str) -> list[str]:
-    """Every commit that a chain of records links to ``commit`` (full hashes; ``commit`` itself first)."""
-    full = versions.git_output(root, "rev-parse", "--verify", "--quiet", f"{commit}^{{commit}}")
-    start = full.strip() if full else commit
-    pairs = records(root)
-    seen, todo = [start], [start]
-    while todo:
-        c = todo.pop()
-        for a, b in pairs:
-            for x, y in ((a, b), (b, a)):
-                if x == c and y not in seen:
-                    seen.append(y)
-                    todo.append(y)
-    return seen
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

@@ -34,6 +34,15 @@ from replication import config, io, versions
 from replication.errors import InputError
 
 
+def clone_env(**extra: str) -> dict:
+    """This process's environment for a make in a clone: nothing of this checkout's make variables, make's
+    own job server or virtual environment inherited; ``extra`` set on top."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DATA_DIR", "RESULTS_DIR", "FIGURES_DIR", "PROFILE", "MAKEFLAGS", "MFLAGS", "MAKELEVEL",
+                        "VIRTUAL_ENV")}
+    return {**env, **extra}
+
+
 def measure(target: str, clone_dir: Path, log_path: Path) -> dict:
     """Clone ``HEAD`` into ``clone_dir``, run ``make target`` there; wall time, exit code, load."""
     commit = versions.git_output(config.ROOT, "rev-parse", "--short", "HEAD")
@@ -42,9 +51,7 @@ def measure(target: str, clone_dir: Path, log_path: Path) -> dict:
                          hint="run `tmmoe fresh-clone` from a clone of the repository")
     dirty = bool(versions.git_output(config.ROOT, "status", "--porcelain", "--untracked-files=no"))
     subprocess.run(["git", "clone", "-q", str(config.ROOT), str(clone_dir)], check=True)
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("DATA_DIR", "RESULTS_DIR", "FIGURES_DIR", "PROFILE", "MAKEFLAGS", "MFLAGS", "MAKELEVEL",
-                        "VIRTUAL_ENV")}
+    env = clone_env()
     loads: list[float] = []
     done = threading.Event()
 

@@ -180,12 +180,12 @@ def code_changes(root: Path, commit: str, other: str, scope: tuple[str, ...]) ->
     """The files of ``scope`` (a git pathspec) whose code differs between ``commit`` and ``other``
     (docstrings and comments aside); ``None`` when either commit is not in this checkout's history.
     Each answer is kept for the process (the tables share their commits)."""
-    from replication.versions import git_output
+    from replication.tools.equivalence import commit_id
 
-    ids = [git_output(root, "rev-parse", "--verify", "--quiet", f"{c}^{{commit}}") for c in (commit, other)]
+    ids = [commit_id(root, c) for c in (commit, other)]
     if None in ids:
         return None
-    found = _code_changes(str(root), ids[0].strip(), ids[1].strip(), tuple(scope))   # by hash: HEAD moves
+    found = _code_changes(str(root), ids[0], ids[1], tuple(scope))   # by hash: HEAD moves
     return None if found is None else list(found)
 
 
@@ -204,10 +204,9 @@ def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
     HEAD: a chain of commits ``commit = X0, ..., Xn`` where each step goes through one record ``(A, B)``
     whose ``A`` has ``X``'s code in ``scope`` (and ``B`` is the next ``X``), and ``Xn`` has HEAD's code."""
     from replication.tools import equivalence
-    from replication.versions import git_output
 
     pairs = equivalence.records(root)
-    start = (git_output(root, "rev-parse", "--verify", "--quiet", f"{commit}^{{commit}}") or commit).strip()
+    start = equivalence.commit_id(root, commit) or commit
     seen, todo = {start}, [start]
     while todo:
         x = todo.pop()
