@@ -124,3 +124,33 @@ def test_edge_extends_linearly_beyond_the_marking_points():
         p = np.array([0.0, EDGE_Y0]) + (s + 0.0) * np.array([np.cos(np.arctan2(8, 680)), np.sin(np.arctan2(8, 680))])
         p = p + 1.5 * W * LEFT
         assert c.lateral_from_edge(p[0], p[1]) == pytest.approx(1.5 * W, abs=0.05)
+
+
+def _widest(markings, line_ids):
+    """The widest candidate sd: 1.5 times the median spacing of the picks along a line of the carriageway."""
+    spacing = [np.ptp(g["x"].to_numpy()) / (len(g) - 1) * np.hypot(680, 8) / 680
+               for line, g in markings.groupby("line_id") if line in line_ids]
+    return max(lane_reconstruction.MIN_BANDWIDTH_M, lane_reconstruction.BANDWIDTH_PER_SPACING * np.median(spacing))
+
+
+def test_noisy_and_straight_picks_get_the_widest_moving_average():
+    # picking error: a left-out line disagrees by its own noise, which a narrower window only follows
+    for noise, seed in ((0.15, 0), (0.15, 1), (0.15, 2), (0.0, 0)):   # exact straight lines: a tie, the widest
+        markings = make_markings(noise=noise, seed=seed)
+        road = lane_reconstruction.reconstruct_lanes(markings, _traffic())
+        for c in road.carriageways.values():
+            assert c.bandwidth == pytest.approx(_widest(markings, c.line_ids), rel=1e-4), (noise, seed)
+
+
+def test_choose_bandwidth_follows_a_bend_without_picking_error_and_keeps_one_line_at_the_widest():
+    s = np.linspace(0.0, 600.0, 9)
+    bend = lambda x: 4.0 * np.tanh((x - 150.0) / 60.0)           # noqa: E731  a bend near one end
+    lines = [(s + off, bend(s + off)) for off in (0.0, 17.0, 34.0, 51.0)]
+    spacing = 75.0
+    chosen = lane_reconstruction.choose_bandwidth(lines, spacing)
+    assert chosen == pytest.approx(0.5 * spacing)                # the narrowest candidate follows the bend best
+    rng = np.random.default_rng(0)
+    noisy = [(x, y + rng.normal(0.0, 0.3, len(y))) for x, y in lines]
+    assert lane_reconstruction.choose_bandwidth(noisy, spacing) > chosen
+    assert lane_reconstruction.choose_bandwidth(lines[:1], spacing) == pytest.approx(1.5 * spacing)
+    assert lane_reconstruction.choose_bandwidth(lines[:1], 5.0) == lane_reconstruction.MIN_BANDWIDTH_M

@@ -166,6 +166,20 @@ def test_real_picks_rebuild_the_curved_road_and_lane_keepers_show_no_lateral_vel
             == "LK").all()
 
 
+def test_the_moving_average_is_widest_for_the_real_picks_and_narrower_without_picking_error(monkeypatch):
+    chosen = {name: c.bandwidth for name, c in lane_reconstruction.reconstruct_lanes(real_picks(), _traffic())
+              .carriageways.items()}
+    exact = lane_reconstruction.reconstruct_lanes(exact_picks(), _traffic())
+    monkeypatch.setattr(lane_reconstruction, "BANDWIDTH_LADDER", (lane_reconstruction.BANDWIDTH_PER_SPACING,))
+    widest = {name: c.bandwidth for name, c in lane_reconstruction.reconstruct_lanes(real_picks(), _traffic())
+              .carriageways.items()}
+    assert chosen == widest                   # hand-picked: the widest (about 103 and 81 m), the surrogate's data
+    assert all(exact.carriageways[n].bandwidth < 0.5 * widest[n] for n in widest)
+    # without picking error the narrower average follows the bend to the image's ends
+    assert _rebuilt_error(exact) < 0.03
+    assert _rebuilt_error(lane_reconstruction.reconstruct_lanes(exact_picks(), _traffic())) > 0.06   # the widest
+
+
 def _hand_times(t0, duration, d_from, side, width, direction):
     t = np.arange(0, 27, 0.001)
     d = d_from + side * width * 0.5 * (1.0 - np.cos(np.pi * np.clip((t - t0) / duration, 0.0, 1.0)))
@@ -176,14 +190,8 @@ def _hand_times(t0, duration, d_from, side, width, direction):
     return event_times_by_hand(t, lat, t0, duration, d_from, side, width)
 
 
-END_OF_THE_BEND = pytest.mark.xfail(strict=True, reason=(
-    "the LCE start lies 77 m into the image, where the real bend is steepest: the rebuilt line is 0.06 m off "
-    "the true one there (a 103 m moving average cannot follow the bend's end fully), so the crossing is found "
-    "0.12 s early, beyond the straight road's one-step tolerance (docs/deviations.md)"))
-
-
 @pytest.mark.parametrize("direction,side,lane,t0,duration", [
-    pytest.param("+x", +1, 0, 1.0, 5.0, marks=END_OF_THE_BEND), ("+x", -1, 1, 10.03, 4.5), ("+x", +1, 1, 18.0, 4.0),
+    ("+x", +1, 0, 1.0, 5.0), ("+x", -1, 1, 10.03, 4.5), ("+x", +1, 1, 18.0, 4.0),
     ("-x", +1, 1, 12.0, 5.0), ("-x", -1, 2, 2.5, 4.0)])
 def test_lane_change_times_on_the_curved_road_within_one_step(direction, side, lane, t0, duration):
     width = _edge_and_width(direction)[1]

@@ -41,7 +41,8 @@ LANE_FILE = LANES_DIR / "FreewayBLanes.npy"
 SEGMENT_M = paper.DATASET["segment_length_m"]      # 680 m: fixes the scale
 CENTRE_BANDWIDTH_PX = 750.0
 """Gaussian sd of the centre line's moving average (px, about 103 m, 1.5 times the spacing of the picks
-along one line, as the reconstruction chooses it: lane_reconstruction.BANDWIDTH_PER_SPACING). Over 8
+along one line, as the reconstruction chooses it for these hand-picked points:
+lane_reconstruction.BANDWIDTH_PER_SPACING, the widest of lane_reconstruction.choose_bandwidth). Over 8
 lines' points it leaves the hand-drawing wobble of the outlines out of the road (a real freeway bends
 over hundreds of metres, not over the 70 m between two picks)."""
 GRID_PX = 10.0                 # the centre line is tabulated every 10 px (about 1.4 m)

@@ -28,12 +28,17 @@ Here, nothing is tied to one image:
    projected points, sorted along the road, are moving-averaged; line ``k`` is
    the smoothed line 0 translated by ``k * w``.
    The moving average is taken in its continuous form: a Gaussian-weighted
-   local-quadratic average of the projected points whose sd is
-   :data:`BANDWIDTH_PER_SPACING` (1.5) times the spacing of the picked points
-   along one line (the median over the carriageway's lines: a window of +-1 sd
-   holds about three picks of a typical line), evaluated every
+   local-quadratic average of the projected points, evaluated every
    :data:`GRID_STEP_M` metres and continued along its end tangents for
-   :data:`EXTEND_M`. The reconstructed edge is a smooth curve (no kinks at the
+   :data:`EXTEND_M`. Its sd is chosen from the picks themselves
+   (:func:`choose_bandwidth`): among :data:`BANDWIDTH_LADDER` times the
+   spacing of the picked points along one line (the median over the
+   carriageway's lines), the widest whose leave-one-line-out error is within
+   one standard error of the smallest. Hand-picked lines, whose picking error
+   dominates, get the widest, :data:`BANDWIDTH_PER_SPACING` (1.5: a window of
+   +-1 sd holds about three picks of a typical line); lines without picking
+   error (surveyed or generated markings) get a narrower one that follows a
+   bend to its end. The reconstructed edge is a smooth curve (no kinks at the
    picked points, which would inject lateral velocity at fixed places), exact
    for straight lines and parabolic arcs, and follows a real bend such as
    Freeway B's (docs/deviations.md).
@@ -57,7 +62,9 @@ from replication.errors import InputError
 
 MULTIPLE_TOLERANCE = 0.35   # |gap / lane_width - k| above this is rejected
 SMOOTH_DEGREE = 2           # local-quadratic: follows a bend without the lag of a local-linear window
-BANDWIDTH_PER_SPACING = 1.5  # Gaussian sd = this x the spacing of the picks along a line (median of the lines)
+BANDWIDTH_PER_SPACING = 1.5  # widest Gaussian sd = this x the spacing of the picks along a line (median of the lines)
+BANDWIDTH_LADDER = (0.5, 0.75, 1.0, 1.25, BANDWIDTH_PER_SPACING)  # the sds tried, x the pick spacing
+CV_TIE_M = 0.001             # mean squared leave-one-line-out errors within (1 mm)^2 are a tie
 MIN_BANDWIDTH_M = 20.0       # ... and never below this (densely picked lines: noise is averaged over 40 m)
 GRID_STEP_M = 1.0           # the smoothed edge is tabulated every metre ...
 EXTEND_M = 50.0             # ... from this far before the first to this far beyond the last marking point
@@ -249,6 +256,53 @@ def _split_carriageways(offsets: np.ndarray, car_r: np.ndarray, car_dir: np.ndar
     return groups
 
 
+def _sorted_points(lines: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """The points ``(s, r)`` of several lines as one set, sorted along the road (ties keep the line order)."""
+    s = np.concatenate([s for s, _ in lines])
+    r = np.concatenate([r for _, r in lines])
+    ordering = np.argsort(s, kind="stable")
+    return s[ordering], r[ordering]
+
+
+def choose_bandwidth(lines: list[tuple[np.ndarray, np.ndarray]], spacing: float) -> float:
+    """The moving average's sd for one carriageway, chosen by leave-one-line-out cross-validation.
+
+    Every candidate sd, :data:`BANDWIDTH_LADDER` times ``spacing`` (at least
+    :data:`MIN_BANDWIDTH_M`), rebuilds the edge from all lines but one and is
+    scored by the squared lateral errors of the left-out line's points, over
+    every line in turn. The choice is the widest candidate whose mean squared
+    error is within one standard error of the smallest (the one-standard-error
+    rule; mean squared errors within :data:`CV_TIE_M` squared of it are a
+    tie): the smoothest edge the picks cannot tell from the best one. Hand-picked lines, whose picking
+    error is what a left-out line disagrees by, get the widest; lines on the
+    true road (no picking error) get the narrowest that still follows its bend.
+
+    Args:
+        lines: per marking line, its projected points ``(s, r)`` (m along the
+            road, m off the edge after subtracting the line's lane multiples).
+        spacing: the spacing of the picks along a line (m; median over the lines).
+
+    Returns:
+        The Gaussian sd (m). With fewer than two lines there is nothing to
+        leave out, and the widest candidate is returned.
+    """
+    candidates = sorted({max(MIN_BANDWIDTH_M, m * spacing) for m in BANDWIDTH_LADDER})
+    if len(lines) < 2:
+        return candidates[-1]
+    held_out = []
+    for j, (s_out, r_out) in enumerate(lines):
+        s_in, r_in = _sorted_points([line for i, line in enumerate(lines) if i != j])
+        held_out.append((s_in, r_in, s_out, r_out))
+    squared = [np.concatenate([(r_out - smooth_line(s_in, r_in, s_out, sd, degree=SMOOTH_DEGREE)) ** 2
+                               for s_in, r_in, s_out, r_out in held_out]) for sd in candidates]
+    mse = np.array([float(np.mean(e2)) for e2 in squared])
+    best = int(np.argmin(mse))
+    n = len(squared[best])
+    se = float(np.std(squared[best], ddof=1) / np.sqrt(n)) if n > 1 else 0.0
+    allowed = mse[best] + max(se, CV_TIE_M ** 2)
+    return max(sd for sd, m in zip(candidates, mse) if m <= allowed)
+
+
 def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
                       lane_width: float = config.LANE_WIDTH_M,
                       bandwidth: float | None = None, source: str = "lane_markings.csv") -> Road:
@@ -261,9 +315,8 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
         lane_width: the nominal lane width (m; paper: 3.75 m) that decides how
             many lanes lie between two lines. The spacing used for the
             translation is measured per carriageway (``Carriageway.lane_width``).
-        bandwidth: Gaussian sd (m) of the moving average; default
-            :data:`BANDWIDTH_PER_SPACING` times the spacing of the picks along
-            a line (the median over the carriageway's lines), at least :data:`MIN_BANDWIDTH_M`.
+        bandwidth: Gaussian sd (m) of the moving average; default chosen per
+            carriageway by :func:`choose_bandwidth` from the picks.
         source: file name quoted in error messages.
 
     Returns:
@@ -340,17 +393,14 @@ def reconstruct_lanes(markings: pd.DataFrame, tracks: pd.DataFrame,
                              f"spacing {width:.2f} m measured on carriageway {_axis_name(forward)}",
                              path=source, column="lineId", hint="check the points of that line")
         # projection onto the outermost line, moving average, translation (Fig. 6b-c)
-        s_pts, r_pts, spacing = [], [], []
+        projected, spacing = [], []
         for line, kk in zip(g_ids, k):
             m = ids == line
-            s_pts.append(sign * s_all[m])
-            r_pts.append(sign * r_all[m] - kk * width)
+            projected.append((sign * s_all[m], sign * r_all[m] - kk * width))
             spacing.append(float(np.ptp(s_all[m])) / max(int(m.sum()) - 1, 1))
-        s_pts, r_pts = np.concatenate(s_pts), np.concatenate(r_pts)
-        ordering = np.argsort(s_pts, kind="stable")
-        s_sorted, r_sorted = s_pts[ordering], r_pts[ordering]
+        s_sorted, r_sorted = _sorted_points(projected)
         lo, hi = float(s_sorted[0]), float(s_sorted[-1])
-        sd = bandwidth or max(MIN_BANDWIDTH_M, BANDWIDTH_PER_SPACING * float(np.median(spacing)))
+        sd = bandwidth or choose_bandwidth(projected, float(np.median(spacing)))
         n_in = max(2, int(np.ceil((hi - lo) / GRID_STEP_M)) + 1)
         step = max((hi - lo) / (n_in - 1), 1e-9)
         s_in = lo + step * np.arange(n_in)
