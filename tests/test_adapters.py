@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from replication import cli, config
-from replication.data import formats, highd, ngsim, sources
+from replication.data import formats, highd, ngsim, raw_report, sources
 from replication.errors import InputError
 from replication.processing import pipeline
 
@@ -44,15 +44,19 @@ def highd_vehicle(vid, t, frames, s0, v, y_centre, direction, length=4.6, width=
     zeros = dict.fromkeys(("xAcceleration", "yAcceleration", "dhw", "thw", "ttc", "precedingXVelocity"), 0.0)
     ids = dict.fromkeys(("precedingId", "followingId", "leftPrecedingId", "leftAlongsideId", "leftFollowingId",
                          "rightPrecedingId", "rightAlongsideId", "rightFollowingId"), 0)
+    # highD's laneId counts the strips between the sorted markings from the top, 1 above the first line
+    # (3 + 3 lanes: 2-4 the upper carriageway, 5 the median, 6-8 the lower)
+    lane_id = 1 + np.searchsorted(np.sort(HIGHD_UPPER + HIGHD_LOWER), y_c)
     tracks = [{"frame": int(frames[k]), "id": vid, "x": round(x_c[k] - length / 2, 2),
                "y": round(y_c[k] - width / 2, 2), "width": length, "height": width,
                "xVelocity": v if direction == 2 else -v, "yVelocity": round(vy[k], 3), **zeros,
-               "frontSightDistance": 100.0, "backSightDistance": 100.0, **ids, "laneId": 5}
+               "frontSightDistance": 100.0, "backSightDistance": 100.0, **ids, "laneId": int(lane_id[k])}
               for k in np.flatnonzero(seen)]
     meta = {"id": vid, "width": length, "height": width, "initialFrame": int(frames[seen][0]),
             "finalFrame": int(frames[seen][-1]), "numFrames": int(seen.sum()), "class": "Car",
             "drivingDirection": direction, "traveledDistance": 0.0, "minXVelocity": v, "maxXVelocity": v,
-            "meanXVelocity": v, "minDHW": -1, "minTHW": -1, "minTTC": -1, "numLaneChanges": 0}
+            "meanXVelocity": v, "minDHW": -1, "minTHW": -1, "minTTC": -1,
+            "numLaneChanges": int(np.count_nonzero(np.diff(lane_id[seen])))}
     return tracks, meta
 
 
@@ -229,6 +233,8 @@ def test_highd_through_the_chain_finds_the_lane_change_where_it_is(scenes):
     src = highd.read(scenes / "highd")
     assert src.report["recordings"][0]["frame_rate_hz"] == 25.0
     assert set(src.markings["line_id"]) == {f"U{k}" for k in range(4)} | {f"L{k}" for k in range(4)}
+    raw = raw_report.raw_stats(src.tracks, HIGHD_IMAGE_M)      # the reader keeps highD's laneId
+    assert raw["one_lane_change"] == 1 and raw["multi_lane_change"] == 0
     result = pipeline.run_chain(src.tracks, src.markings, durations=(3,), lane_keepers=40)
     for name in ("+x", "-x"):
         c = result.road.carriageways[name]
