@@ -65,7 +65,7 @@ SMOOTH_DEGREE = 2           # local-quadratic: follows a bend without the lag of
 BANDWIDTH_PER_SPACING = 1.5  # widest Gaussian sd = this x the spacing of the picks along a line (median of the lines)
 BANDWIDTH_LADDER = (0.5, 0.75, 1.0, 1.25, BANDWIDTH_PER_SPACING)  # the sds tried, x the pick spacing
 CV_TIE_M = 0.001             # mean squared leave-one-line-out errors within (1 mm)^2 are a tie
-MIN_BANDWIDTH_M = 20.0       # ... and never below this (densely picked lines: noise is averaged over 40 m)
+MIN_BANDWIDTH_M = 20.0       # no candidate sd below this (densely picked lines: noise is averaged over 40 m)
 GRID_STEP_M = 1.0           # the smoothed edge is tabulated every metre ...
 EXTEND_M = 50.0             # ... from this far before the first to this far beyond the last marking point
 
@@ -273,9 +273,10 @@ def choose_bandwidth(lines: list[tuple[np.ndarray, np.ndarray]], spacing: float)
     every line in turn. The choice is the widest candidate whose mean squared
     error is within one standard error of the smallest (the one-standard-error
     rule; mean squared errors within :data:`CV_TIE_M` squared of it are a
-    tie): the smoothest edge the picks cannot tell from the best one. Hand-picked lines, whose picking
-    error is what a left-out line disagrees by, get the widest; lines on the
-    true road (no picking error) get the narrowest that still follows its bend.
+    tie): the smoothest edge the picks cannot tell from the best one.
+    Hand-picked lines, whose picking error is what a left-out line disagrees
+    by, get the widest; lines on the true road (no picking error) get the
+    narrowest that still follows its bend.
 
     Args:
         lines: per marking line, its projected points ``(s, r)`` (m along the
