@@ -12,6 +12,10 @@ SURROGATE_DIRS_control := data results/control figures/control 60
 SURROGATE_DIRS_control-causal := data results/control-causal figures/control-causal 60
 SURROGATE_DIRS_paper := data results/paper figures/paper 60
 SURROGATE_DIRS_paper-causal := data results/paper-causal figures/paper-causal 60
+SURROGATE_DIRS_claims := data results/claims figures/claims 60
+SURROGATE_DIRS_claims-causal := data results/claims-causal figures/claims-causal 60
+SURROGATE_DIRS_claims-smoke := data/smoke results/claims-smoke figures/claims-smoke 6
+SURROGATE_DIRS_claims-smoke-causal := data/smoke results/claims-smoke-causal figures/claims-smoke-causal 6
 CITYSIM_DIRS_smoke := data/citysim results/citysim/smoke figures/citysim/smoke 6
 CITYSIM_DIRS_smoke-causal := data/citysim results/citysim/smoke-causal figures/citysim/smoke-causal 6
 CITYSIM_DIRS_fast := data/citysim results/citysim figures/citysim 60
@@ -20,6 +24,10 @@ CITYSIM_DIRS_control := data/citysim results/citysim/control figures/citysim/con
 CITYSIM_DIRS_control-causal := data/citysim results/citysim/control-causal figures/citysim/control-causal 60
 CITYSIM_DIRS_paper := data/citysim results/citysim/paper figures/citysim/paper 60
 CITYSIM_DIRS_paper-causal := data/citysim results/citysim/paper-causal figures/citysim/paper-causal 60
+CITYSIM_DIRS_claims := data/citysim results/citysim/claims figures/citysim/claims 60
+CITYSIM_DIRS_claims-causal := data/citysim results/citysim/claims-causal figures/citysim/claims-causal 60
+CITYSIM_DIRS_claims-smoke := data/citysim results/citysim/claims-smoke figures/citysim/claims-smoke 6
+CITYSIM_DIRS_claims-smoke-causal := data/citysim results/citysim/claims-smoke-causal figures/citysim/claims-smoke-causal 6
 HIGHD_DIRS_smoke := data/highd results/highd/smoke figures/highd/smoke 6
 HIGHD_DIRS_smoke-causal := data/highd results/highd/smoke-causal figures/highd/smoke-causal 6
 HIGHD_DIRS_fast := data/highd results/highd figures/highd 60
@@ -28,6 +36,10 @@ HIGHD_DIRS_control := data/highd results/highd/control figures/highd/control 60
 HIGHD_DIRS_control-causal := data/highd results/highd/control-causal figures/highd/control-causal 60
 HIGHD_DIRS_paper := data/highd results/highd/paper figures/highd/paper 60
 HIGHD_DIRS_paper-causal := data/highd results/highd/paper-causal figures/highd/paper-causal 60
+HIGHD_DIRS_claims := data/highd results/highd/claims figures/highd/claims 60
+HIGHD_DIRS_claims-causal := data/highd results/highd/claims-causal figures/highd/claims-causal 60
+HIGHD_DIRS_claims-smoke := data/highd results/highd/claims-smoke figures/highd/claims-smoke 6
+HIGHD_DIRS_claims-smoke-causal := data/highd results/highd/claims-smoke-causal figures/highd/claims-smoke-causal 6
 NGSIM_DIRS_smoke := data/ngsim results/ngsim/smoke figures/ngsim/smoke 6
 NGSIM_DIRS_smoke-causal := data/ngsim results/ngsim/smoke-causal figures/ngsim/smoke-causal 6
 NGSIM_DIRS_fast := data/ngsim results/ngsim figures/ngsim 60
@@ -36,8 +48,12 @@ NGSIM_DIRS_control := data/ngsim results/ngsim/control figures/ngsim/control 60
 NGSIM_DIRS_control-causal := data/ngsim results/ngsim/control-causal figures/ngsim/control-causal 60
 NGSIM_DIRS_paper := data/ngsim results/ngsim/paper figures/ngsim/paper 60
 NGSIM_DIRS_paper-causal := data/ngsim results/ngsim/paper-causal figures/ngsim/paper-causal 60
-ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal),)
-$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal)
+NGSIM_DIRS_claims := data/ngsim results/ngsim/claims figures/ngsim/claims 60
+NGSIM_DIRS_claims-causal := data/ngsim results/ngsim/claims-causal figures/ngsim/claims-causal 60
+NGSIM_DIRS_claims-smoke := data/ngsim results/ngsim/claims-smoke figures/ngsim/claims-smoke 6
+NGSIM_DIRS_claims-smoke-causal := data/ngsim results/ngsim/claims-smoke-causal figures/ngsim/claims-smoke-causal 6
+ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal claims claims-causal claims-smoke claims-smoke-causal),)
+$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal, claims, claims-causal, claims-smoke, claims-smoke-causal)
 endif
 REAL_SOURCE := $(if $(filter highd,$(SOURCE_FORMAT)),HIGHD,$(if $(filter ngsim,$(SOURCE_FORMAT)),NGSIM,CITYSIM))
 PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))

@@ -94,6 +94,10 @@ class Profile:
             from 1 to about 0.5.
         sim_minutes: minutes of the SUMO surrogate that ``make data`` simulates
             for this profile (the paper's FreewayB recording is an hour).
+        cells: the ``(D, split)`` pairs that are run; ``None`` runs every D of
+            ``durations`` on every split of ``splits``. Left out of
+            :meth:`as_dict` while ``None``, so that the result files of the
+            profiles without cells are what they were before it existed.
     """
 
     name: str
@@ -121,6 +125,14 @@ class Profile:
     sim_minutes: int = 60
     log_sigma_scale: float = 100.0
     inputs: str = "paper"
+    cells: tuple[tuple[int, str], ...] | None = None
+
+    @property
+    def cell_ids(self) -> tuple[tuple[int, str], ...]:
+        """The ``(D, split)`` pairs that are run, D outermost."""
+        if self.cells is not None:
+            return tuple((int(d), s) for d, s in self.cells)
+        return tuple((d, s) for d in self.durations for s in self.splits)
 
     @property
     def fold_ids(self) -> tuple[int, ...]:
@@ -135,6 +147,10 @@ class Profile:
         d = dataclasses.asdict(self)
         d["tmmoe_kwargs"] = dict(self.tmmoe_kwargs)
         d["lstm_kwargs"] = dict(self.lstm_kwargs)
+        if self.cells is None:
+            del d["cells"]
+        else:
+            d["cells"] = [list(c) for c in self.cells]
         return d
 
 
@@ -230,6 +246,25 @@ every path of ``make table1`` and ``make table2``.
     make table1 PROFILE=smoke      # results/smoke/table1.{csv,md}
 """
 
+CLAIMS = dataclasses.replace(
+    FAST, name="claims", folds_run=3, batch_size=paper.BATCH_SIZE, window_stride=1, max_samples=None,
+    table2_splits=(), cells=((6, "random"), (6, "vehicle"), (3, "random"), (9, "random")))
+"""The paper's claims on three models per cell (docs/claims.md): ``fast``'s stopping rule
+and rate schedule on every training window, the paper's batch of 256, and folds 0, 1
+and 2 of ``fast``'s 5-fold partition as the three models of a cell (each its own
+fitting and validation part and its own seed; fold 0 is ``fast``'s partition with
+all its windows). Cells, in order of priority: D = 6 s on both splits, then 3 s
+and 9 s on the random split (the paper's "6 s is best"); its causal twin
+``claims-causal`` runs D = 6 s on the vehicle split only.
+
+    make claims                    # results/claims/, stored in store/claims/
+"""
+
+CLAIMS_SMOKE = dataclasses.replace(
+    SMOKE, name="claims-smoke", cells=((6, "random"), (6, "vehicle")), table2_splits=())
+"""The claims machinery at toy size, used by the tests: ``smoke``'s data and models, both
+folds of its 2-fold partition at D = 6 s on both splits, stored in ``STORE_DIR``."""
+
 CAUSAL_SUFFIX = "-causal"
 
 
@@ -241,7 +276,11 @@ def causal(profile: Profile) -> Profile:
     return dataclasses.replace(profile, name=profile.name + CAUSAL_SUFFIX, inputs="causal")
 
 
-PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER) for p in (base, causal(base))}
+PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER, CLAIMS, CLAIMS_SMOKE)
+                                 for p in (base, causal(base))}
+PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
+    causal(CLAIMS), cells=((6, "vehicle"),))  # the causal claims cell: D = 6 s, vehicle split
+PROFILES[CLAIMS_SMOKE.name + CAUSAL_SUFFIX] = dataclasses.replace(causal(CLAIMS_SMOKE), cells=((6, "vehicle"),))
 
 
 REAL_SOURCES: tuple[str, ...] = ("citysim", "highd", "ngsim")
@@ -273,7 +312,7 @@ def default_dirs(name: str, citysim: bool = False, source: str = "citysim") -> d
                              hint=f"use one of {', '.join(REAL_SOURCES)}")
         return {"data": Path("data") / source, "results": Path("results") / source / sub,
                 "figures": Path("figures") / source / sub}
-    return {"data": Path("data/smoke") if name == SMOKE.name else Path("data"),
+    return {"data": Path("data/smoke") if name in (SMOKE.name, CLAIMS_SMOKE.name) else Path("data"),
             "results": Path("results") / sub, "figures": Path("figures") / sub}
 
 

@@ -94,12 +94,15 @@ class RunSpec:
 
 
 def table1_runs(p: Profile) -> list[RunSpec]:
+    cells = p.cell_ids
     return [RunSpec("model", d, s, k, model=m)
-            for d in p.durations for m in p.models for s in p.splits for k in p.fold_ids]
+            for d in p.durations for m in p.models for s in p.splits if (d, s) in cells for k in p.fold_ids]
 
 
 def baseline_runs(p: Profile) -> list[RunSpec]:
-    return [RunSpec("baselines", d, s, k) for d in p.durations for s in p.splits for k in p.fold_ids]
+    cells = p.cell_ids
+    return [RunSpec("baselines", d, s, k) for d in p.durations for s in p.splits if (d, s) in cells
+            for k in p.fold_ids]
 
 
 def table2_runs(p: Profile) -> list[RunSpec]:
