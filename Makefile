@@ -155,10 +155,10 @@ RUNS_MK      := $(RESULTS_DIR)/.runs-$(PROFILE).mk
 # the table code (tables, horizons, anticipation, bootstrap) runs in no run, and the baselines'
 # own code (baselines, kalman, idm) in no model run.
 TABLE_CODE   := $(addprefix replication/experiments/,tables.py collect.py provenance.py horizons.py anticipation.py \
-                bootstrap.py) \
+                bootstrap.py claims.py) \
                 replication/scheduling/plan.py
 LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table 1s, runs no step of a run
-SCHEDULING_CODE := replication/scheduling/engine.py# schedules runs (Ray), runs no step of one
+SCHEDULING_CODE := replication/scheduling/engine.py replication/scheduling/store.py# schedules or stores runs, runs no step of one
 ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
 BASELINE_CODE := $(addprefix replication/experiments/,baselines.py kalman.py idm.py)
 RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
@@ -166,7 +166,7 @@ RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
                   $(wildcard replication/experiments/*.py replication/scheduling/*.py))
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
-                equivalence \
+                equivalence claims claims-6s claims-length claims-causal claims-table \
                 diagnosis lookahead
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
@@ -226,6 +226,50 @@ tables: ## Table 1 and Table 2 (one parallel make)
 	@$(call VERIFY_RUNS,)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/table2.md
+
+# ---------------------------------------------------------------- claims
+# The paper's claims on three models per cell (docs/claims.md): the claims profile's runs, each
+# stored in the repository (store/PROFILE/, replication/scheduling/store.py) as soon as it finishes,
+# so that a finished run outlives the machine. Before anything trains, every stored run the results
+# lack is restored (checked against its digests: a damaged or edited one stops with its name), so a
+# clone holding the store trains only what is not stored. Cell groups in order of priority:
+#   claims-6s      D = 6 s, random and vehicle split      (PROFILE=claims)
+#   claims-length  D = 3 s and 9 s, random split          (PROFILE=claims)
+#   claims-causal  D = 6 s, vehicle split, causal inputs  (PROFILE=claims-causal)
+CLAIMS      ?= claims
+STORE_ROOT  ?= store
+AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), && $(TMMOE) store put --profile $(PROFILE) \
+               --store-dir $(STORE_ROOT)/$(PROFILE) $@)
+# the run files of the cells named in CELLS (e.g. "6s_random 6s_vehicle"), model runs and baselines
+CELL_RUNS    = $(foreach c,$(CELLS),$(filter %_$(c)_f0.json %_$(c)_f1.json %_$(c)_f2.json,$(RUNS_TABLE1) $(RUNS_BASELINES)))
+CLAIMS_RUN   = $(MAKE) --no-print-directory claims-cells PROFILE=$(1) CELLS="$(2)"
+
+.PHONY: claims claims-6s claims-length claims-causal claims-cells claims-table
+claims: ## every claims cell group, then the verdicts -> results/claims/claims.{csv,md} (runs kept in store/)
+	@$(call CLAIMS_RUN,$(CLAIMS),6s_random 6s_vehicle)
+	@$(call CLAIMS_RUN,$(CLAIMS),3s_random 9s_random)
+	@$(call CLAIMS_RUN,$(CLAIMS)-causal,6s_vehicle)
+	@$(MAKE) --no-print-directory claims-table PROFILE=$(CLAIMS)
+claims-6s: ## the claims runs at D = 6 s on both splits (3 models a cell; stored in store/claims/)
+	@$(call CLAIMS_RUN,$(CLAIMS),6s_random 6s_vehicle)
+claims-length: ## the claims runs at D = 3 s and 9 s on the random split
+	@$(call CLAIMS_RUN,$(CLAIMS),3s_random 9s_random)
+claims-causal: ## the claims runs at D = 6 s on the vehicle split with causal inputs
+	@$(call CLAIMS_RUN,$(CLAIMS)-causal,6s_vehicle)
+
+# one cell group: the data, the stored runs restored, the rest trained (each stored when it finishes)
+claims-cells: $(STAMP)
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(CELL_RUNS)
+
+claims-table: $(STAMP)
+	$(TMMOE) store restore --profile $(CLAIMS) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(CLAIMS)
+	$(TMMOE) store restore --profile $(CLAIMS)-causal --results-dir $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal)) \
+	  --store-dir $(STORE_ROOT)/$(CLAIMS)-causal
+	$(TMMOE) claims --profile $(CLAIMS) --results-dir $(RESULTS_DIR) \
+	  --causal-results-dir $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal)) --quiet
+	@cat $(RESULTS_DIR)/claims.md
 
 # What the inputs' look-ahead is worth, per model: PROFILE's Table 1 against its causal twin's
 # (replication/experiments/lookahead.py), from both tables' saved predictions; never trains.

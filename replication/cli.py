@@ -29,8 +29,8 @@ from replication.serving import predict
 from replication.tools import bench, equivalence, fresh_clone, readme
 from replication.data import lane_outlines, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, diagnosis, lookahead, run, tables
-from replication.scheduling import engine, status, verify
+from replication.experiments import baselines, claims, diagnosis, lookahead, run, tables
+from replication.scheduling import engine, status, store, verify
 from replication.plots import convergence, make_figures
 from replication.processing import pipeline
 
@@ -57,6 +57,10 @@ COMMANDS: dict[str, Command] = {
                       "collect run results into Table 1"),
     "table2": Command(functools.partial(tables.configure_parser, table="table2"), tables.command,
                       "collect run results into Table 2"),
+    "claims": Command(claims.configure_parser, claims.command,
+                      "the paper's claims on three models per cell, with a two-level bootstrap (make claims)"),
+    "store": Command(store.configure_parser, store.command,
+                     "keep finished runs in the repository (store/PROFILE/) and restore them"),
     "lookahead": Command(lookahead.configure_parser, lookahead.command,
                          "a profile's Table 1 against its causal twin's: what the inputs' look-ahead is worth"),
     "figures": Command(make_figures.configure_parser, make_figures.command,

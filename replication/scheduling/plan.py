@@ -6,9 +6,10 @@ The number of folds, the splits and the input lengths live in the profile
     python -m replication.scheduling.plan --profile fast > results/.runs-fast.mk
 
 The fragment defines ``RUNS_TABLE1``, ``RUNS_BASELINES`` and ``RUNS_TABLE2``
-and one rule per run file (``tmmoe run`` / ``tmmoe baselines``). It uses the
+and one rule per run file (``tmmoe run`` / ``tmmoe baselines``, then
+``$(AFTER_RUN)``, which stores a claims run in the repository). It uses the
 including Makefile's ``$(RESULTS_DIR)``, ``$(DATA_DIR)``, ``$(PROFILE)``,
-``$(TMMOE)`` and ``$(RUN_DEPS)``.
+``$(TMMOE)``, ``$(RUN_DEPS)`` and ``$(AFTER_RUN)``.
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ class RunSpec:
 
     def command(self) -> str:
         """The make recipe (make variables unexpanded)."""
-        return "$(TMMOE) " + " ".join(self.argv("$(PROFILE)", "$(DATA_DIR)", "$@"))
+        return "$(TMMOE) " + " ".join(self.argv("$(PROFILE)", "$(DATA_DIR)", "$@")) + "$(AFTER_RUN)"
 
 
 def table1_runs(p: Profile) -> list[RunSpec]:

@@ -43,7 +43,8 @@ DOCUMENTS = (Path("README.md"), Path("docs") / "convergence.md", Path("docs") / 
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
-              "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md")
+              "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md",
+              "results/claims/claims.md")
 """Generated sources made from trained runs: each names the commit of its runs."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
@@ -56,6 +57,7 @@ RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/predict.py", ":(exclude)replication/serving.py",
                ":(exclude)replication/registration.py",
                ":(exclude)replication/scheduling/engine.py", ":(exclude)replication/scheduling/status.py",
+               ":(exclude)replication/scheduling/store.py",
                # their paths before scheduling moved to replication/scheduling/
                ":(exclude)replication/experiments/engine.py", ":(exclude)replication/experiments/status.py")
 """Git pathspec of the code whose change changes a result: data, processing, models, the protocol,
@@ -63,7 +65,7 @@ the package's dependencies; not the figures, the tooling, serving or scheduling.
 TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/collect.py",
               "replication/experiments/provenance.py", "replication/experiments/horizons.py",
               "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py",
-              "replication/experiments/lookahead.py")
+              "replication/experiments/lookahead.py", "replication/experiments/claims.py")
 """Modules that only read finished runs and render tables: no run imports them."""
 ANALYSIS_ONLY = ("replication/experiments/diagnosis.py",)
 """Experiments beside the protocol (docs/diagnosis.md): no run of a table imports them."""

@@ -1,0 +1,248 @@
+"""The paper's claims on several trained models per cell (``tmmoe claims``, docs/claims.md).
+
+A cell (D, split, inputs) holds one model per fold; each fold has its own
+fitting and validation part and its own seed, and every fold is tested on the
+same held-out test set. A claim compares two cells fold by fold (fold k of
+the one against fold k of the other) on the test vehicles both hold, with a
+two-level bootstrap (:func:`two_level`): each resample draws the folds with
+replacement, then the test vehicles with replacement (all windows of a drawn
+vehicle together), and averages the drawn folds' paired differences. The
+first level carries the training's variance (another partition, another
+seed), the second the test set's. A claim is ``supported`` where the 95 %
+interval excludes 0 in the paper's direction, ``contradicted`` where it
+excludes 0 in the other, else ``not resolved``.
+
+    tmmoe claims                      # results/claims/claims.{csv,md}
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from replication import config, io, paper, profiles, versions
+from replication.errors import InputError
+from replication.experiments import bootstrap
+from replication.experiments.collect import BASELINE_TASKS, RunPredictions, read_runs
+from replication.experiments.metrics import rounded
+from replication.experiments.provenance import provenance_note
+from replication.scheduling import plan
+
+TASKS = (("intent", "acc"), ("lon", "rmse"), ("lat", "rmse"))
+LABEL = {"intent": "Intention Acc", "lon": "Lon RMSE (m)", "lat": "Lat RMSE (m)"}
+MODEL = {"tmmoe": "TMMOE", "lstm": "LSTM"}
+
+
+def two_level(a: list[bootstrap.Predictions], b: list[bootstrap.Predictions], metric: str,
+              resamples: int = 1000, label: object = "") -> dict:
+    """Fold-paired difference ``metric(a_k) - metric(b_k)``, averaged over the folds, and its
+    two-level bootstrap interval (folds, then test vehicles).
+
+    Args:
+        a, b: the runs of two cells, fold k of ``a`` paired with fold k of ``b``.
+
+    Returns:
+        ``{"diff", "lo", "hi", "per_fold", "vehicles", "folds"}``: the mean paired difference on
+        the vehicles every run holds, its 95 % percentile interval, and each fold's difference.
+    """
+    if len(a) != len(b) or not a:
+        raise ValueError(f"fold-paired cells need the same number of runs ({len(a)} and {len(b)})")
+    vehicles = np.unique(np.concatenate([p.keys for p in a]))
+    for p in [*a[1:], *b]:
+        vehicles = np.intersect1d(vehicles, np.unique(p.keys))
+    n = len(a)
+    w = bootstrap.weights(len(vehicles), resamples, "two-level", label)   # row 0: every vehicle once
+    # Shape: (folds, resamples + 1): the paired difference of each fold under each vehicle resample
+    per_fold = np.stack([bootstrap._finish(w @ bootstrap._per_vehicle(pa, metric, vehicles), metric)
+                         - bootstrap._finish(w @ bootstrap._per_vehicle(pb, metric, vehicles), metric)
+                         for pa, pb in zip(a, b)])
+    draws = config.rng("two-level", "folds", n, resamples, label).integers(0, n, size=(resamples, n))
+    # Shape: (resamples,): the drawn folds' mean difference under the same resample's vehicle weights
+    resampled = per_fold[draws, np.arange(1, resamples + 1)[:, None]].mean(axis=1)
+    lo, hi = bootstrap._bounds(resampled)
+    return {"diff": float(per_fold[:, 0].mean()), "lo": lo, "hi": hi,
+            "per_fold": [float(x) for x in per_fold[:, 0]], "vehicles": int(len(vehicles)), "folds": n}
+
+
+def verdict(lo: float, hi: float, paper_sign: float) -> str:
+    """``supported`` when the interval excludes 0 on the paper's side (``paper_sign`` of the
+    difference the paper reports), ``contradicted`` on the other, else ``not resolved``."""
+    if paper_sign > 0:
+        return "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved"
+    return "supported" if hi < 0 else "contradicted" if lo > 0 else "not resolved"
+
+
+def claim_list(cells: dict[str, tuple]) -> list[tuple]:
+    """``(claim, cell key, (model, D), (model, D))`` of every claim the cells allow.
+
+    ``cells``: ``{key: (profile, D, split)}``, e.g. ``{"6 s, random split": (CLAIMS, 6, "random")}``.
+    """
+    out = []
+    for key, (prof, d, split) in cells.items():
+        out.append(("TMMOE beats LSTM", key, ("tmmoe", d), ("lstm", d)))
+    by_split: dict[tuple, dict[int, str]] = {}
+    for key, (prof, d, split) in cells.items():
+        by_split.setdefault((prof.name, split), {})[d] = key
+    for durations in by_split.values():
+        if 6 in durations:
+            for d in sorted(durations):
+                if d != 6:
+                    out.append((f"6 s beats {d} s (TMMOE)", durations[6], ("tmmoe", 6), ("tmmoe", d)))
+    return out
+
+
+def cell_label(prof: profiles.Profile, d: int, split: str) -> str:
+    inputs = ", causal inputs" if prof.inputs == "causal" else ""
+    return f"{d} s, {split} split{inputs}"
+
+
+def collect(entries: list[tuple[profiles.Profile, Path]]) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """The cells' summaries and the claims' verdicts from the runs there are.
+
+    Args:
+        entries: ``(profile, results_dir)`` pairs (``claims`` and ``claims-causal``).
+
+    Returns:
+        ``(cells, claims, runs)``: one row per (cell, model, task) with the mean, sd and n over the
+        folds that are done; one row per (claim, cell, task) with the paper's numbers, ours and the
+        verdict (``not yet computed`` where a cell lacks a fold); the result of every run read.
+    """
+    cells, done, runs, preds = {}, {}, {}, {}
+    for prof, results_dir in entries:
+        preds[prof.name] = RunPredictions(results_dir)
+        for d, split in prof.cell_ids:
+            key = cell_label(prof, d, split)
+            cells[key] = (prof, d, split)
+            for model in (*prof.models, "baselines"):
+                specs = [plan.RunSpec("model" if model != "baselines" else "baselines", d, split, k,
+                                      model=None if model == "baselines" else model) for k in prof.fold_ids]
+                present = [s for s in specs if s.path(results_dir).is_file()]
+                runs.update({f"{prof.name}/{k}": v for k, v in
+                             read_runs(present, Path(results_dir), prof).items()})
+                done[(key, model)] = (present, len(specs))
+    cell_rows = []
+    for key, (prof, d, split) in cells.items():
+        for model in prof.models:
+            present, planned = done[(key, model)]
+            for task, metric in TASKS:
+                values = [runs[f"{prof.name}/{s.name}"]["test"][task][metric] for s in present]
+                cell_rows.append({"cell": key, "model": model, "task": task, "metric": metric, "n": len(values),
+                                  "planned": planned, "mean": rounded(np.mean(values)) if values else None,
+                                  "sd": rounded(np.std(values, ddof=1)) if len(values) > 1 else None,
+                                  "paper": paper.TABLE1.get((model, d), {}).get(task, {}).get(metric)})
+    claim_rows = []
+    for claim, key, (ma, da), (mb, db) in claim_list(cells):
+        prof, _, split = cells[key]
+        key_b = next(k for k, (p, d, s) in cells.items() if p is prof and d == db and s == split)
+        (sa, na), (sb, nb) = done[(key, ma)], done[(key_b, mb)]
+        folds = sorted({s.fold for s in sa} & {s.fold for s in sb})
+        for task, metric in TASKS:
+            pa = paper.TABLE1[(ma, da)][task][metric]
+            pb = paper.TABLE1[(mb, db)][task][metric]
+            row = {"claim": claim, "cell": key, "task": task, "metric": metric,
+                   "paper_a": pa, "paper_b": pb, "n": len(folds), "planned": min(na, nb),
+                   "diff": None, "lo": None, "hi": None, "per_fold": None, "vehicles": None,
+                   "verdict": "not yet computed"}
+            if len(folds) == min(na, nb):
+                a = [preds[prof.name].task(s, task) for s in sa if s.fold in folds]
+                b = [preds[prof.name].task(s, task) for s in sb if s.fold in folds]
+                c = two_level(a, b, metric, prof.bootstrap, (claim, key, task))
+                row.update(diff=rounded(c["diff"]), lo=rounded(c["lo"]), hi=rounded(c["hi"]),
+                           per_fold=" ".join(f"{x:+.4f}" for x in c["per_fold"]), vehicles=c["vehicles"],
+                           verdict=verdict(c["lo"], c["hi"], np.sign(pa - pb)))
+            claim_rows.append(row)
+    return pd.DataFrame(cell_rows), pd.DataFrame(claim_rows), runs
+
+
+def _ours(cells: pd.DataFrame, key: str, model: str, task: str) -> str:
+    r = cells[(cells.cell == key) & (cells.model == model) & (cells.task == task)].iloc[0]
+    if r["n"] == 0:
+        return f"not yet computed (0 of {r['planned']} models)"
+    sd = "" if r["sd"] is None or pd.isna(r["sd"]) else f" ± {r['sd']:.4f}"
+    return f"{r['mean']:.4f}{sd} (n = {r['n']})"
+
+
+def markdown(cells: pd.DataFrame, claims: pd.DataFrame, provenance: list[str], timings: pd.DataFrame) -> str:
+    lines = ["# The paper's claims on three models per cell", "",
+             "Each cell is three models (folds 0-2 of a 5-fold partition of the training part, each with its own "
+             "fitting and validation windows and its own seed; every training window, batch 256; profile "
+             "`claims`), all tested on the same held-out test set. Ours: mean ± sd over the models that are done "
+             "(n). Difference: first minus second, paired by fold, on the test vehicles both hold, with the 95 % "
+             "interval of a two-level bootstrap (the folds, then the test vehicles; docs/claims.md). "
+             "Supported: the interval excludes 0 in the paper's direction; contradicted: in the other; "
+             "not resolved: it holds 0.", ""]
+    lines += ["| Claim | Cell | Task | Paper | Ours | Difference [95 %] | Verdict |", "|---|---|---|---|---|---|---|"]
+    for r in claims.itertuples():
+        ma, mb = _models(r.claim)
+        key_b = _cell_b(r.claim, r.cell)
+        ours = f"{_ours(cells, r.cell, ma, r.task)} vs {_ours(cells, key_b, mb, r.task)}"
+        diff = "" if r.diff is None or pd.isna(r.diff) else f"{r.diff:+.4f} [{r.lo:+.4f}, {r.hi:+.4f}]"
+        lines.append(f"| {r.claim} | {r.cell} | {LABEL[r.task]} | {r.paper_a:g} vs {r.paper_b:g} | {ours} | "
+                     f"{diff} | {r.verdict} ({r.n} of {r.planned} models) |")
+    lines += [""]
+    if not timings.empty:
+        total = timings.wall_s.sum()
+        lines += [f"Wall time of the {len(timings)} runs done: {total / 3600:.1f} h in all, per run "
+                  f"{timings.wall_s.min() / 60:.1f} to {timings.wall_s.max() / 60:.1f} min (median "
+                  f"{timings.wall_s.median() / 60:.1f} min; measured on the machine that made each run, "
+                  "one core per run, two runs at a time).", ""]
+    return "\n".join(lines + provenance + [""])
+
+
+def _models(claim: str) -> tuple[str, str]:
+    return ("tmmoe", "lstm") if claim == "TMMOE beats LSTM" else ("tmmoe", "tmmoe")
+
+
+def _cell_b(claim: str, cell: str) -> str:
+    if claim == "TMMOE beats LSTM":
+        return cell
+    d = claim.split(" beats ")[1].split(" s")[0]
+    return f"{d} s," + cell.split(" s,", 1)[1]
+
+
+def timing_frame(entries: list[tuple[profiles.Profile, Path]]) -> pd.DataFrame:
+    rows = []
+    for prof, results_dir in entries:
+        for spec in plan.table1_runs(prof):
+            t = spec.files(results_dir).timing
+            if t.is_file():
+                wall = io.read_json(t, rebuild="its run").get("wall_s")
+                rows.append({"profile": prof.name, "run": spec.name, "wall_s": wall})
+    return pd.DataFrame(rows, columns=["profile", "run", "wall_s"])
+
+
+def make_claims(profile: str = "claims", results_dir: str | Path | None = None,
+                causal_results_dir: str | Path | None = None, quiet: bool = False) -> int:
+    """``results_dir/claims.{csv,md}`` (and ``claims_cells.csv``) from the runs of ``profile`` and its
+    causal twin that are done."""
+    base = profiles.get_profile(profile)
+    twin = profiles.get_profile(profile + profiles.CAUSAL_SUFFIX)
+    results_dir = Path(results_dir or profiles.default_dir("results", base.name))
+    causal_results_dir = Path(causal_results_dir or profiles.default_dir("results", twin.name))
+    entries = [(base, results_dir), (twin, causal_results_dir)]
+    cells, claims, runs = collect(entries)
+    provenance = provenance_note(runs, versions.environment()) if runs else ["No run is done yet."]
+    md = markdown(cells, claims, provenance, timing_frame(entries))
+    io.write_csv(results_dir / "claims_cells.csv", cells)
+    io.write_csv(results_dir / "claims.csv", claims)
+    io.write_text(results_dir / "claims.md", md)
+    if not quiet:
+        print(md)
+    return 0
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default="claims", help="claims or claims-smoke (with its -causal twin)")
+    parser.add_argument("--results-dir", default=None, help="default: the profile's")
+    parser.add_argument("--causal-results-dir", default=None, help="default: the causal twin's")
+    parser.add_argument("--quiet", action="store_true")
+
+
+def command(args: argparse.Namespace) -> int:
+    if args.profile.endswith(profiles.CAUSAL_SUFFIX):
+        raise InputError(f"name the base profile, not its causal twin '{args.profile}'", column="--profile",
+                         hint="use claims or claims-smoke; the causal twin's runs are read beside it")
+    return make_claims(args.profile, args.results_dir, args.causal_results_dir, args.quiet)

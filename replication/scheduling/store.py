@@ -1,0 +1,258 @@
+"""Finished runs kept in the repository (``store/<profile>/``), so that they outlive the machine.
+
+A run under ``RESULTS_DIR/runs/`` lives as long as the checkout it was made in.
+``tmmoe store put`` packs a finished, verified run into ``store/<profile>/``:
+
+* ``<name>.json``: the run's result file, byte for byte (it records the digests
+  of its predictions and history, :mod:`.verify`);
+* ``<name>.tar.xz``: its history, timing, predictions and, below
+  :data:`MAX_MODEL_BYTES`, its ``.keras`` (each member byte for byte);
+* ``<name>.store.json``: the archive's size and SHA-256, every member's, and
+  the commit that stored it.
+
+``tmmoe store restore`` unpacks every stored run of a profile that
+``RESULTS_DIR`` lacks, after checking the archive, every member and the run's
+own digests, so a damaged or edited stored run is refused by name and never
+served. The restored files are written atomically and dated now, so that make
+takes them as newer than the data and code of the checkout they land in.
+
+    tmmoe store put --profile claims results/claims/runs/tmmoe_6s_random_f0.json
+    tmmoe store restore --profile claims     # before `make claims` trains anything
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io as _io
+import json
+import lzma
+import os
+import tarfile
+import tempfile
+from pathlib import Path
+
+from replication import config, io, profiles, versions
+from replication.errors import InputError
+from replication.scheduling import plan, verify
+from replication.scheduling.plan import RunFiles
+
+MAX_MODEL_BYTES = 4 << 20
+"""A run's ``.keras`` is stored when at most this size (the paper's TMMOE is about 1 MB)."""
+MEMBERS = ("history", "timing", "predictions", "model")
+"""The companions of a run's result file that its archive holds (those that exist)."""
+
+
+def store_dir(profile: str, root: str | Path | None = None) -> Path:
+    """``STORE_DIR`` if set, else ``<root>/store/<profile>`` (the repository's, by default)."""
+    env = os.environ.get("STORE_DIR")
+    if root is None and env:
+        return Path(env)
+    return Path(config.ROOT if root is None else root) / "store" / profile
+
+
+def _digest(data: bytes) -> dict:
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def _refuse(what: str, path: Path, name: str) -> InputError:
+    return InputError(f"stored run {name} is refused: {what}", path=path,
+                      hint=f"restore it from git (`git checkout -- {path.parent}/{name}.*`), or delete "
+                           f"{path.parent}/{name}.* so that `make claims` trains the run again")
+
+
+def stored_names(directory: Path) -> list[str]:
+    return sorted(p.name.removesuffix(".store.json") for p in Path(directory).glob("*.store.json"))
+
+
+def put(result_path: str | Path, directory: str | Path) -> dict:
+    """Store the finished run ``result_path`` in ``directory``; returns its ``.store.json`` record.
+
+    The run is verified first (:func:`verify.verify_run`); a run stored already is
+    checked against the store and left as it is.
+    """
+    files = RunFiles.of(result_path)
+    name, directory = files.result.stem, Path(directory)
+    verify.verify_run(files.result)
+    result_bytes = files.result.read_bytes()
+    if (directory / f"{name}.store.json").is_file():
+        record = read_record(directory, name)
+        if record["members"][files.result.name] != _digest(result_bytes):
+            raise InputError(f"a different run {name} is stored already", path=directory / f"{name}.json",
+                             hint=f"delete {directory}/{name}.* first if this run is meant to replace it")
+        return record
+    members = {files.result.name: result_bytes}
+    for role in MEMBERS:
+        path = getattr(files, role)
+        if path.is_file() and (role != "model" or path.stat().st_size <= MAX_MODEL_BYTES):
+            members[path.name] = path.read_bytes()
+    buf = _io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:xz", preset=9 | lzma.PRESET_EXTREME) as tar:
+        for member, data in sorted(members.items()):
+            if member == files.result.name:
+                continue
+            info = tarfile.TarInfo(member)
+            info.size, info.mtime, info.mode = len(data), 0, 0o644
+            tar.addfile(info, _io.BytesIO(data))
+    archive = buf.getvalue()
+    record = {"run": name, "archive": _digest(archive),
+              "members": {m: _digest(d) for m, d in sorted(members.items())},
+              "stored_at_commit": (versions.git_state() or {}).get("commit")}
+    with io.atomic_path(directory / f"{name}.tar.xz") as tmp:
+        tmp.write_bytes(archive)
+    with io.atomic_path(directory / f"{name}.json") as tmp:
+        tmp.write_bytes(result_bytes)
+    io.write_json(directory / f"{name}.store.json", record)   # written last: a run with a record is stored
+    return record
+
+
+def read_record(directory: Path, name: str) -> dict:
+    path = Path(directory) / f"{name}.store.json"
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        record["archive"]["sha256"], record["members"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise _refuse(f"its record is unreadable ({exc})", path, name) from None
+    return record
+
+
+def read_stored(directory: str | Path, name: str) -> dict[str, bytes]:
+    """Every file of stored run ``name``, checked against its record: ``{file name: bytes}``.
+
+    Raises:
+        InputError: naming the stored file that is missing, damaged or edited.
+    """
+    directory = Path(directory)
+    record = read_record(directory, name)
+    archive_path, result_path = directory / f"{name}.tar.xz", directory / f"{name}.json"
+    for path in (archive_path, result_path):
+        if not path.is_file():
+            raise _refuse("a file of it is missing", path, name)
+    archive = archive_path.read_bytes()
+    if _digest(archive) != record["archive"]:
+        raise _refuse("its archive differs from the one stored (damaged or edited)", archive_path, name)
+    out = {result_path.name: result_path.read_bytes()}
+    try:
+        with tarfile.open(fileobj=_io.BytesIO(archive), mode="r:xz") as tar:
+            for info in tar.getmembers():
+                if not info.isfile() or "/" in info.name or info.name.startswith("."):
+                    raise _refuse(f"its archive holds an unexpected member '{info.name}'", archive_path, name)
+                out[info.name] = tar.extractfile(info).read()
+    except (tarfile.TarError, lzma.LZMAError, EOFError) as exc:
+        raise _refuse(f"its archive is unreadable ({exc})", archive_path, name) from None
+    if set(out) != set(record["members"]):
+        raise _refuse(f"it holds {sorted(out)}, its record names {sorted(record['members'])}", archive_path, name)
+    for member, data in out.items():
+        if _digest(data) != record["members"][member]:
+            where = result_path if member == result_path.name else archive_path
+            raise _refuse(f"{member} differs from what was stored (damaged or edited)", where, name)
+    return out
+
+
+def restore_run(directory: str | Path, name: str, runs_dir: str | Path) -> Path:
+    """Write stored run ``name`` into ``runs_dir``; returns its result path.
+
+    The files are unpacked into a folder beside, checked there against the run's own digests, then
+    moved into place, the result file last: a refused run leaves nothing in ``runs_dir``.
+    """
+    runs_dir = Path(runs_dir)
+    data = read_stored(directory, name)
+    result_name = f"{name}.json"
+    result = json.loads(data[result_name])
+    try:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise io.fs_error(exc, runs_dir, "create the directory") from None
+    with tempfile.TemporaryDirectory(prefix=f".{name}.restoring.", dir=runs_dir) as tmp:
+        staging = Path(tmp)
+        for member, content in data.items():
+            (staging / member).write_bytes(content)
+        try:
+            verify.verify_run(staging / result_name, result, model=(staging / f"{name}.keras").is_file())
+        except InputError as exc:
+            raise _refuse(exc.message, Path(directory) / result_name, name) from None
+        for member in sorted(data, key=lambda m: m == result_name):   # the result file last
+            os.replace(staging / member, runs_dir / member)
+    return runs_dir / result_name
+
+
+def restore(profile: profiles.Profile, results_dir: str | Path, directory: str | Path) -> dict[str, list[str]]:
+    """Restore every stored run of ``profile`` that ``results_dir`` lacks.
+
+    Returns ``{"restored": [...], "present": [...], "not stored": [...]}`` (run names). A run present
+    in ``results_dir`` and in the store must be the stored run (its result file byte for byte).
+    """
+    directory, runs_dir = Path(directory), Path(results_dir) / "runs"
+    stored = set(stored_names(directory))
+    out: dict[str, list[str]] = {"restored": [], "present": [], "not stored": []}
+    for spec in planned(profile):
+        if spec.name not in stored:
+            out["not stored"].append(spec.name)
+        elif spec.path(results_dir).is_file():
+            record = read_record(directory, spec.name)
+            if _digest(spec.path(results_dir).read_bytes()) != record["members"][f"{spec.name}.json"]:
+                raise InputError(f"run {spec.name} differs from the stored run of that name",
+                                 path=spec.path(results_dir),
+                                 hint=f"delete {runs_dir}/{spec.name}.* to use the stored run, or "
+                                      f"{directory}/{spec.name}.* to keep this one")
+            out["present"].append(spec.name)
+        else:
+            restore_run(directory, spec.name, runs_dir)
+            out["restored"].append(spec.name)
+    return out
+
+
+def planned(profile: profiles.Profile) -> list[plan.RunSpec]:
+    """Every run of the profile (Table 1's model and baselines runs, then Table 2's), each once."""
+    return list({s.name: s for s in plan.table1_runs(profile) + plan.baseline_runs(profile)
+                 + plan.table2_runs(profile)}.values())
+
+
+def size_report(directory: str | Path) -> list[dict]:
+    """Bytes in the store per run (result file, archive and record)."""
+    rows = []
+    for name in stored_names(directory):
+        files = [Path(directory) / f"{name}{s}" for s in (".json", ".tar.xz", ".store.json")]
+        rows.append({"run": name, "bytes": sum(f.stat().st_size for f in files if f.is_file())})
+    return rows
+
+
+# --- the command ----------------------------------------------------------------------------
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("action", choices=("put", "restore", "check", "size"),
+                        help="put: store finished runs; restore: unpack the stored runs RESULTS_DIR lacks; "
+                             "check: verify every stored run; size: bytes per stored run")
+    parser.add_argument("runs", nargs="*", help="put: the result files (X.json) to store "
+                                                "(default: every finished run of the profile)")
+    parser.add_argument("--profile", default="claims")
+    parser.add_argument("--results-dir", default=None, help="default: the profile's")
+    parser.add_argument("--store-dir", default=None, help="default: STORE_DIR, else store/<profile>/")
+
+
+def command(args: argparse.Namespace) -> int:
+    profile = profiles.get_profile(args.profile)
+    results_dir = Path(args.results_dir) if args.results_dir else profiles.default_dir("results", profile.name)
+    directory = Path(args.store_dir) if args.store_dir else store_dir(profile.name)
+    if args.action == "put":
+        paths = [Path(p) for p in args.runs] or [s.path(results_dir) for s in planned(profile)
+                                                 if s.path(results_dir).is_file()]
+        for p in paths:
+            record = put(p, directory)
+            print(f"store: {record['run']} in {directory} ({record['archive']['bytes'] / 1e6:.2f} MB archive)")
+        return 0
+    if args.action == "restore":
+        out = restore(profile, results_dir, directory)
+        print(f"store: {len(out['restored'])} run(s) restored into {results_dir}/runs, "
+              f"{len(out['present'])} present already, {len(out['not stored'])} not stored")
+        return 0
+    if args.action == "check":
+        names = stored_names(directory)
+        for name in names:
+            read_stored(directory, name)
+        print(f"store: {len(names)} stored run(s) in {directory}, none damaged")
+        return 0
+    rows = size_report(directory)
+    for r in rows:
+        print(f"{r['run']}\t{r['bytes'] / 1e6:.2f} MB")
+    print(f"total\t{sum(r['bytes'] for r in rows) / 1e6:.2f} MB in {len(rows)} run(s)")
+    return 0
