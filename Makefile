@@ -238,38 +238,43 @@ tables: ## Table 1 and Table 2 (one parallel make)
 #   claims-causal  D = 6 s, vehicle split, causal inputs  (PROFILE=claims-causal)
 CLAIMS      ?= claims
 STORE_ROOT  ?= store
-AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), && $(TMMOE) store put --profile $(PROFILE) \
-               --store-dir $(STORE_ROOT)/$(PROFILE) $@)
+CLAIMS_RESULTS_DIR        ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)))
+CLAIMS_CAUSAL_RESULTS_DIR ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal))
+AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), && $(TMMOE) store put $@ --profile $(PROFILE) \
+               --store-dir $(STORE_ROOT)/$(PROFILE))
 # the run files of the cells named in CELLS (e.g. "6s_random 6s_vehicle"), model runs and baselines
 CELL_RUNS    = $(foreach c,$(CELLS),$(filter %_$(c)_f0.json %_$(c)_f1.json %_$(c)_f2.json,$(RUNS_TABLE1) $(RUNS_BASELINES)))
-CLAIMS_RUN   = $(MAKE) --no-print-directory claims-cells PROFILE=$(1) CELLS="$(2)"
+CLAIMS_RUN   = $(MAKE) --no-print-directory claims-cells PROFILE=$(1) CELLS="$(2)" RESULTS_DIR=$(3)
+CLAIMS_BASE  = $(call CLAIMS_RUN,$(CLAIMS),$(1),$(CLAIMS_RESULTS_DIR))
+CLAIMS_TWIN  = $(call CLAIMS_RUN,$(CLAIMS)-causal,$(1),$(CLAIMS_CAUSAL_RESULTS_DIR))
 
 .PHONY: claims claims-6s claims-length claims-causal claims-cells claims-table
 claims: ## every claims cell group, then the verdicts -> results/claims/claims.{csv,md} (runs kept in store/)
-	@$(call CLAIMS_RUN,$(CLAIMS),6s_random 6s_vehicle)
-	@$(call CLAIMS_RUN,$(CLAIMS),3s_random 9s_random)
-	@$(call CLAIMS_RUN,$(CLAIMS)-causal,6s_vehicle)
-	@$(MAKE) --no-print-directory claims-table PROFILE=$(CLAIMS)
+	@$(call CLAIMS_BASE,6s_random 6s_vehicle)
+	@$(call CLAIMS_BASE,3s_random 9s_random)
+	@$(call CLAIMS_TWIN,6s_vehicle)
+	@$(MAKE) --no-print-directory claims-table
 claims-6s: ## the claims runs at D = 6 s on both splits (3 models a cell; stored in store/claims/)
-	@$(call CLAIMS_RUN,$(CLAIMS),6s_random 6s_vehicle)
+	@$(call CLAIMS_BASE,6s_random 6s_vehicle)
 claims-length: ## the claims runs at D = 3 s and 9 s on the random split
-	@$(call CLAIMS_RUN,$(CLAIMS),3s_random 9s_random)
+	@$(call CLAIMS_BASE,3s_random 9s_random)
 claims-causal: ## the claims runs at D = 6 s on the vehicle split with causal inputs
-	@$(call CLAIMS_RUN,$(CLAIMS)-causal,6s_vehicle)
+	@$(call CLAIMS_TWIN,6s_vehicle)
 
-# one cell group: the data, the stored runs restored, the rest trained (each stored when it finishes)
+# one cell group of PROFILE: the data, the stored runs restored, the rest trained (each stored when it finishes)
 claims-cells: $(STAMP)
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
 	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(CELL_RUNS)
 
-claims-table: $(STAMP)
-	$(TMMOE) store restore --profile $(CLAIMS) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(CLAIMS)
-	$(TMMOE) store restore --profile $(CLAIMS)-causal --results-dir $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal)) \
+# the verdicts from every run there is (the stored ones restored first); trains nothing
+claims-table: $(STAMP) ## the claims table from the runs done and stored -> results/claims/claims.{csv,md}
+	$(TMMOE) store restore --profile $(CLAIMS) --results-dir $(CLAIMS_RESULTS_DIR) --store-dir $(STORE_ROOT)/$(CLAIMS)
+	$(TMMOE) store restore --profile $(CLAIMS)-causal --results-dir $(CLAIMS_CAUSAL_RESULTS_DIR) \
 	  --store-dir $(STORE_ROOT)/$(CLAIMS)-causal
-	$(TMMOE) claims --profile $(CLAIMS) --results-dir $(RESULTS_DIR) \
-	  --causal-results-dir $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal)) --quiet
-	@cat $(RESULTS_DIR)/claims.md
+	$(TMMOE) claims --profile $(CLAIMS) --results-dir $(CLAIMS_RESULTS_DIR) \
+	  --causal-results-dir $(CLAIMS_CAUSAL_RESULTS_DIR) --quiet
+	@cat $(CLAIMS_RESULTS_DIR)/claims.md
 
 # What the inputs' look-ahead is worth, per model: PROFILE's Table 1 against its causal twin's
 # (replication/experiments/lookahead.py), from both tables' saved predictions; never trains.

@@ -251,9 +251,8 @@ CLAIMS = dataclasses.replace(
     table2_splits=(), cells=((6, "random"), (6, "vehicle"), (3, "random"), (9, "random")))
 """The paper's claims on three models per cell (docs/claims.md): ``fast``'s stopping rule
 and rate schedule on every training window, the paper's batch of 256, and folds 0, 1
-and 2 of ``fast``'s 5-fold partition as the three models of a cell (each its own
-fitting and validation part and its own seed; fold 0 is ``fast``'s partition with
-all its windows). Cells, in order of priority: D = 6 s on both splits, then 3 s
+and 2 of a 5-fold partition (``fast``'s scheme) as the three models of a cell, each
+with its own fitting and validation part and its own seed. Cells, in order of priority: D = 6 s on both splits, then 3 s
 and 9 s on the random split (the paper's "6 s is best"); its causal twin
 ``claims-causal`` runs D = 6 s on the vehicle split only.
 

@@ -165,11 +165,19 @@ def _ours(cells: pd.DataFrame, key: str, model: str, task: str) -> str:
     return f"{r['mean']:.4f}{sd} (n = {r['n']})"
 
 
-def markdown(cells: pd.DataFrame, claims: pd.DataFrame, provenance: list[str], timings: pd.DataFrame) -> str:
-    lines = ["# The paper's claims on three models per cell", "",
-             "Each cell is three models (folds 0-2 of a 5-fold partition of the training part, each with its own "
-             "fitting and validation windows and its own seed; every training window, batch 256; profile "
-             "`claims`), all tested on the same held-out test set. Ours: mean ± sd over the models that are done "
+WORDS = {2: "two", 3: "three", 4: "four", 5: "five"}
+
+
+def markdown(profile: profiles.Profile, cells: pd.DataFrame, claims: pd.DataFrame, provenance: list[str],
+             timings: pd.DataFrame) -> str:
+    n = len(profile.fold_ids)
+    windows = "every training window" if profile.max_samples is None and profile.window_stride == 1 else \
+        f"training windows thinned (stride {profile.window_stride}, at most {profile.max_samples})"
+    lines = [f"# The paper's claims on {WORDS.get(n, n)} models per cell", "",
+             f"Each cell is {WORDS.get(n, n)} models (folds 0-{n - 1} of a {profile.folds}-fold partition of the "
+             "training part, each with its own fitting and validation windows and its own seed; "
+             f"{windows}, batch {profile.batch_size}; profile `{profile.name}`), all tested on the same held-out "
+             "test set. Ours: mean ± sd over the models that are done "
              "(n). Difference: first minus second, paired by fold, on the test vehicles both hold, with the 95 % "
              "interval of a two-level bootstrap (the folds, then the test vehicles; docs/claims.md). "
              "Supported: the interval excludes 0 in the paper's direction; contradicted: in the other; "
@@ -182,14 +190,24 @@ def markdown(cells: pd.DataFrame, claims: pd.DataFrame, provenance: list[str], t
         diff = "" if r.diff is None or pd.isna(r.diff) else f"{r.diff:+.4f} [{r.lo:+.4f}, {r.hi:+.4f}]"
         lines.append(f"| {r.claim} | {r.cell} | {LABEL[r.task]} | {r.paper_a:g} vs {r.paper_b:g} | {ours} | "
                      f"{diff} | {r.verdict} ({r.n} of {r.planned} models) |")
-    lines += [""]
-    if not timings.empty:
-        total = timings.wall_s.sum()
-        lines += [f"Wall time of the {len(timings)} runs done: {total / 3600:.1f} h in all, per run "
-                  f"{timings.wall_s.min() / 60:.1f} to {timings.wall_s.max() / 60:.1f} min (median "
-                  f"{timings.wall_s.median() / 60:.1f} min; measured on the machine that made each run, "
-                  "one core per run, two runs at a time).", ""]
+    lines += [""] + progress_lines(timings) + [""]
     return "\n".join(lines + provenance + [""])
+
+
+def progress_lines(timings: pd.DataFrame) -> list[str]:
+    """What is done and what is left: per cell and model, each fold's wall time (min) or ``-``."""
+    done = timings.dropna(subset=["wall_s"])
+    lines = [f"Runs done: {len(done)} of {len(timings)}; wall time {done.wall_s.sum() / 3600:.2f} h in all "
+             "(one core per run, two runs at a time, on the machine that made each run; baselines "
+             "runs included). Wall time per run in minutes, by fold (- not yet run):", "",
+             "| Cell | TMMOE | LSTM | Baselines |", "|---|---|---|---|"]
+    for cell, group in timings.groupby("cell", sort=False):
+        row = []
+        for kind in ("tmmoe", "lstm", "baselines"):
+            g = group[group.kind == kind].sort_values("fold")
+            row.append(", ".join("-" if pd.isna(w) else f"{w / 60:.1f}" for w in g.wall_s))
+        lines.append(f"| {cell} | " + " | ".join(row) + " |")
+    return lines
 
 
 def _models(claim: str) -> tuple[str, str]:
@@ -204,14 +222,18 @@ def _cell_b(claim: str, cell: str) -> str:
 
 
 def timing_frame(entries: list[tuple[profiles.Profile, Path]]) -> pd.DataFrame:
+    """One row per planned run of the cells: its cell, kind, fold and wall time (NaN: not done)."""
     rows = []
     for prof, results_dir in entries:
-        for spec in plan.table1_runs(prof):
-            t = spec.files(results_dir).timing
-            if t.is_file():
-                wall = io.read_json(t, rebuild="its run").get("wall_s")
-                rows.append({"profile": prof.name, "run": spec.name, "wall_s": wall})
-    return pd.DataFrame(rows, columns=["profile", "run", "wall_s"])
+        specs = plan.table1_runs(prof) + plan.baseline_runs(prof)
+        for spec in sorted(specs, key=lambda s: prof.cell_ids.index((s.duration, s.split))):
+            files, wall = spec.files(results_dir), None
+            if files.result.is_file() and files.timing.is_file():
+                wall = io.read_json(files.timing, rebuild=f"the run {spec.name}").get("wall_s")
+            rows.append({"cell": cell_label(prof, spec.duration, spec.split), "run": spec.name,
+                         "kind": spec.model or "baselines", "fold": spec.fold,
+                         "wall_s": np.nan if wall is None else float(wall)})
+    return pd.DataFrame(rows, columns=["cell", "run", "kind", "fold", "wall_s"])
 
 
 def make_claims(profile: str = "claims", results_dir: str | Path | None = None,
@@ -225,7 +247,7 @@ def make_claims(profile: str = "claims", results_dir: str | Path | None = None,
     entries = [(base, results_dir), (twin, causal_results_dir)]
     cells, claims, runs = collect(entries)
     provenance = provenance_note(runs, versions.environment()) if runs else ["No run is done yet."]
-    md = markdown(cells, claims, provenance, timing_frame(entries))
+    md = markdown(base, cells, claims, provenance, timing_frame(entries))
     io.write_csv(results_dir / "claims_cells.csv", cells)
     io.write_csv(results_dir / "claims.csv", claims)
     io.write_text(results_dir / "claims.md", md)
