@@ -358,8 +358,9 @@ equivalence: $(STAMP) ## whether commit OLD and HEAD make the same results (smok
 	$(TMMOE) equivalence --old $(OLD) --dir $(EQUIV_DIR)
 
 .PHONY: readme
-readme: $(STAMP) ## copy the results/*.md named in README.md and docs/ to docs/results/ and refresh those sections
-	$(TMMOE) readme
+README_ONLY ?=
+readme: $(STAMP) ## copy the results/*.md named in README.md and docs/ to docs/results/ and refresh those sections (README_ONLY=results/claims/claims.md: that one only)
+	$(TMMOE) readme $(foreach s,$(README_ONLY),--only $(s))
 
 # ---------------------------------------------------------------- benchmark
 .PHONY: bench

@@ -102,7 +102,7 @@ def test_claims_of_fake_runs_are_decided_fold_by_fold(tmp_path):
     md = claims.markdown(P, cells, table, ["Made from nothing."], claims.timing_frame([(P, results)]))
     assert "| TMMOE beats LSTM | 6 s, random split | Lon RMSE (m) | 2.323 vs 8.28 |" in md
     assert "0.6500 ± 0.0707 (n = 2) vs 1.0000 ± 0.0000 (n = 2)" in md
-    assert "not yet computed (0 of 2 models)" in md
+    assert "| not yet computed (0 of 2 models) |" in md and "none of 2 done vs none of 2 done" in md
 
 
 def test_folds_that_disagree_leave_the_claim_unresolved_and_a_missing_fold_undecided(tmp_path):

@@ -39,6 +39,20 @@ def test_update_copies_the_results_and_rewrites_only_the_blocks(tmp_path):
         readme.update(tmp_path)
 
 
+def test_update_only_refreshes_the_named_blocks_and_keeps_the_other_snapshots(tmp_path):
+    test_update_copies_the_results_and_rewrites_only_the_blocks(tmp_path)   # leaves both snapshots, table1.md gone
+    before = (tmp_path / "README.md").read_text()
+    (tmp_path / "results" / "control" / "table1.md").write_text("# Control\n\nnew text\n")
+    assert readme.update(tmp_path, only=["results/control/table1.md"]) == ["results/control/table1.md"]
+    text = (tmp_path / "README.md").read_text()
+    assert "new text" in text and text.replace("new text", "text") == before
+    with pytest.raises(InputError, match="no generated block is made from results/nothing.md"):
+        readme.update(tmp_path, only=["results/nothing.md"])
+    (tmp_path / "docs" / "results" / "table1.md").unlink()
+    with pytest.raises(InputError, match="snapshot of a generated block is missing"):
+        readme.update(tmp_path, only=["results/control/table1.md"])
+
+
 def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
     from replication.experiments.provenance import PROVENANCE
 

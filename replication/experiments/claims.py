@@ -160,7 +160,7 @@ def collect(entries: list[tuple[profiles.Profile, Path]]) -> tuple[pd.DataFrame,
 def _ours(cells: pd.DataFrame, key: str, model: str, task: str) -> str:
     r = cells[(cells.cell == key) & (cells.model == model) & (cells.task == task)].iloc[0]
     if r["n"] == 0:
-        return f"not yet computed (0 of {r['planned']} models)"
+        return f"none of {r['planned']} done"
     sd = "" if r["sd"] is None or pd.isna(r["sd"]) else f" ± {r['sd']:.4f}"
     return f"{r['mean']:.4f}{sd} (n = {r['n']})"
 

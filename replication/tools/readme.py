@@ -112,7 +112,7 @@ def blocks(readme: str) -> list[tuple[str, str]]:
     return [(m["src"], m["body"]) for m in BLOCK.finditer(readme)]
 
 
-def update(root: Path, results_root: Path | None = None) -> list[str]:
+def update(root: Path, results_root: Path | None = None, only: list[str] | None = None) -> list[str]:
     """Refresh the snapshots from ``results_root`` (default ``root``) and the documents from them.
 
     Every source is checked before anything is written.
@@ -123,6 +123,16 @@ def update(root: Path, results_root: Path | None = None) -> list[str]:
     results_root = root if results_root is None else results_root
     texts = {doc: (root / doc).read_text() for doc in DOCUMENTS if (root / doc).is_file()}
     sources = list(dict.fromkeys(src for text in texts.values() for src, _ in blocks(text)))
+    if only:
+        unknown = [o for o in only if o not in sources]
+        if unknown:
+            raise InputError(f"no generated block is made from {', '.join(unknown)}", column="--only",
+                             hint=f"name one of: {', '.join(sources)}")
+        for source in sources:
+            if source not in only and not snapshot_path(root, source).is_file():
+                raise InputError("the snapshot of a generated block is missing", path=snapshot_path(root, source),
+                                 hint=f"regenerate {source} too (its make target), then `make readme`")
+        sources = [s for s in sources if s in only]
     for source in sources:
         if not (results_root / source).is_file():
             raise InputError("file named by a generated block is missing", path=results_root / source,
@@ -303,6 +313,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--root", type=Path, default=config.ROOT, help="repository root (default: this checkout)")
     parser.add_argument("--results-root", type=Path, default=None,
                         help="directory the block's paths are relative to (default --root)")
+    parser.add_argument("--only", action="append", default=None, metavar="SOURCE",
+                        help="refresh only the blocks made from SOURCE (e.g. results/claims/claims.md; "
+                             "repeatable); the others keep their snapshots")
     parser.add_argument("--check", action="store_true",
                         help="only check that the run tables were made from HEAD's result code (writes nothing)")
 
@@ -317,6 +330,6 @@ def command(args: argparse.Namespace) -> int:
                              path=args.root / "README.md", hint="regenerate them as listed above")
         print("readme: every run table of README.md and docs/ was made from HEAD's result code")
         return 0
-    for source in update(args.root, args.results_root):
+    for source in update(args.root, args.results_root, args.only):
         print(f"readme: {source} -> {snapshot_path(args.root, source).relative_to(args.root)} and README.md")
     return 0
