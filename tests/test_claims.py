@@ -214,6 +214,20 @@ def test_a_different_run_under_a_stored_name_is_refused(tmp_path):
         store.restore(P, other, directory)
 
 
+def test_every_run_stored_in_the_repository_is_intact_and_planned():
+    root = ROOT / "store"
+    for directory in sorted(d for d in root.iterdir() if d.is_dir()) if root.is_dir() else []:
+        prof = profiles.get_profile(directory.name)
+        planned = {s.name for s in store.planned(prof)}
+        for name in store.stored_names(directory):
+            assert name in planned, f"{directory}/{name} is not a run of profile {prof.name}"
+            data = store.read_stored(directory, name)
+            result = json.loads(data[f"{name}.json"])
+            assert result["run"]["profile"] == prof.name and f"{name}.predictions.npz" in data
+        leftovers = {p.name.split(".")[0] for p in directory.iterdir()} - set(store.stored_names(directory))
+        assert not leftovers, f"files in {directory} without a record: {sorted(leftovers)}"
+
+
 # --- make claims on the smoke profile ----------------------------------------------------------
 KILLER = """
 import os, signal, sys

@@ -39,7 +39,8 @@ from pathlib import Path
 from replication import config, io
 from replication.errors import InputError
 
-DOCUMENTS = (Path("README.md"), Path("docs") / "convergence.md", Path("docs") / "diagnosis.md")
+DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
+             Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md")
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
