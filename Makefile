@@ -155,14 +155,16 @@ RUNS_MK      := $(RESULTS_DIR)/.runs-$(PROFILE).mk
 # the table code (tables, horizons, anticipation, bootstrap) runs in no run, and the baselines'
 # own code (baselines, kalman, idm) in no model run.
 TABLE_CODE   := $(addprefix replication/experiments/,tables.py collect.py provenance.py horizons.py anticipation.py \
-                bootstrap.py claims.py) \
+                bootstrap.py) \
                 replication/scheduling/plan.py
 LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table 1s, runs no step of a run
 SCHEDULING_CODE := replication/scheduling/engine.py replication/scheduling/store.py# schedules or stores runs, runs no step of one
 ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
+CLAIMS_CODE  := replication/experiments/claims.py# the claims table (docs/claims.md): reads finished runs
 BASELINE_CODE := $(addprefix replication/experiments/,baselines.py kalman.py idm.py)
 RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
-                $(filter-out $(TABLE_CODE) $(LOOKAHEAD_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE),\
+                $(filter-out $(TABLE_CODE) $(LOOKAHEAD_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE) \
+                  $(CLAIMS_CODE),\
                   $(wildcard replication/experiments/*.py replication/scheduling/*.py))
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \

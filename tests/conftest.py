@@ -25,6 +25,7 @@ from pathlib import Path
 
 import pytest
 
+
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -37,7 +38,7 @@ E2E_PROGRAMS = ("python", "tmmoe", "make", "sumo", "netconvert", "duarouter", "j
 SHARED_UNITS = {
     # figure_fixtures.smoke_outputs: `make figures PROFILE=smoke` on a SUMO surrogate
     "test_figures": "smoke-figures", "test_notebooks": "smoke-figures", "test_processing_pipeline": "smoke-figures",
-    # test_reproducibility.smoke_table1: clean `make table1 PROFILE=smoke` runs
+    # smoke_runs.smoke_table1: clean `make table1 PROFILE=smoke` runs
     "test_reproducibility": "smoke-table1", "test_resume": "smoke-table1", "test_engine": "smoke-table1",
 }  # in a shared unit the modules run in this order
 
@@ -117,3 +118,20 @@ def pytest_runtest_call(item):
 def pytest_runtest_teardown(item):
     for owner, name, original in getattr(item, "_tier_restore", []):
         setattr(owner, name, original)
+
+
+# --- the bad-input gallery's sources (tests/gallery.py, tests/test_bad_inputs_*.py) ---------------
+@pytest.fixture(scope="module")
+def valid(tmp_path_factory) -> Path:
+    """A valid CitySim source directory (one recording of toy traffic and its lane markings)."""
+    import gallery
+    return gallery.write_valid_source(tmp_path_factory.mktemp("valid"))
+
+
+@pytest.fixture
+def source(valid, tmp_path) -> Path:
+    """A fresh copy of the valid source directory, to be broken by a test."""
+    import shutil
+    d = tmp_path / "citysim"
+    shutil.copytree(valid, d)
+    return d

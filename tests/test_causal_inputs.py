@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from replication.processing import pipeline, smoothing
-from tests.test_processing_toys import W, make_markings, toy_traffic, vehicle
+from toys import W, make_markings, toy_traffic, vehicle
 
 pytestmark = pytest.mark.unit
 

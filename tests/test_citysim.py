@@ -163,7 +163,7 @@ def test_single_frame_car(toy):
     fields[1] = "99"
     text.append(",".join(fields) + "\n")
     toy.write_text("".join(text))
-    # valid input: read like a 2-frame car; `tmmoe data` skips and counts both (test_bad_inputs.py)
+    # valid input: read like a 2-frame car; `tmmoe data` skips and counts both (test_bad_inputs_citysim.py)
     df = read_trajectories(toy)
     assert (df["car_id"] == 99).sum() == 1
 

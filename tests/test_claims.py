@@ -26,7 +26,7 @@ from protocol_fixtures import make_data_dir, write_fake_runs
 from replication import profiles
 from replication.errors import InputError
 from replication.experiments import bootstrap, claims
-from replication.scheduling import plan, store
+from replication.scheduling import store
 
 P = profiles.get_profile("claims-smoke")
 ROOT = Path(__file__).resolve().parent.parent

@@ -22,7 +22,7 @@ import pytest
 from protocol_fixtures import make_data_dir
 from replication import cli, profiles
 from replication.scheduling import lock, plan
-from test_reproducibility import ROOT, _env, _result_files, smoke_table1
+from smoke_runs import ROOT, env, result_files, smoke_table1
 
 TMMOE = str(ROOT / ".venv" / "bin" / "tmmoe")
 
@@ -33,7 +33,7 @@ def test_two_concurrent_engines_on_one_results_directory_make_each_run_once(tmp_
     results = tmp_path / "results"
     cmd = [TMMOE, "runs", "--profile", "smoke", "--engine", "local", "--jobs", "1", "--match", "baselines_*",
            "--results-dir", str(results), "--data-dir", str(data)]
-    procs = [subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    procs = [subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env())
              for _ in range(2)]
     outs = [p.communicate(timeout=900) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], [o[1][-2000:] for o in outs]
@@ -56,7 +56,7 @@ def test_ray_engine_without_ray_is_one_clear_error(tmp_path):
     code = ("import sys; sys.modules['ray'] = None; from replication import cli; "
             f"sys.exit(cli.main(['runs', '--profile', 'smoke', '--engine', 'ray', '--data-dir', {str(data)!r}, "
             f"'--results-dir', {str(tmp_path / 'r')!r}]))")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, env=_env())
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, env=env())
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
         "error: column '--engine': the ray engine needs the `ray` package, which is not installed. "
@@ -88,8 +88,8 @@ def test_ray_engine_reproduces_make_table1_smoke_byte_for_byte(tmp_path_factory,
     assert cli.main(["runs", "--profile", "smoke", "--engine", "ray", "--table", "table1",
                      "--results-dir", str(results), "--data-dir", str(runs["data"])]) == 0
     assert cli.main(["table1", "--profile", "smoke", "--results-dir", str(results), "--quiet"]) == 0
-    files = _result_files(runs["a"])
-    assert _result_files(results) == files
+    files = result_files(runs["a"])
+    assert result_files(results) == files
     assert sum(f.name.endswith(".predictions.npz") for f in files) == 12    # 8 model runs, 4 baselines
     for rel in files:
         assert (results / rel).read_bytes() == (runs["a"] / rel).read_bytes(), rel
@@ -106,7 +106,7 @@ def test_a_killed_ray_task_is_retried_and_resumes_from_its_checkpoint(tmp_path, 
     spec = next(s for s in plan.table1_runs(profiles.SMOKE) if s.name == name)
     reference = spec.files(tmp_path / "reference")       # the same run, uninterrupted, as make runs it
     r = subprocess.run([TMMOE, *spec.argv("smoke", data, reference.result)], cwd=ROOT, capture_output=True,
-                       text=True, env=_env(), timeout=900)
+                       text=True, env=env(), timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     results = tmp_path / "ray"
     files = spec.files(results)

@@ -13,7 +13,7 @@ from replication.data import citysim, lane_markings
 from replication.errors import InputError
 from replication.plots import data_figures, inputs, style
 from replication.processing import figure_data, lane_reconstruction, roadframe, smoothing
-from test_processing_toys import citysim_csv, make_markings, markings_csv, toy_traffic
+from toys import citysim_csv, make_markings, markings_csv, toy_traffic
 
 pytestmark = pytest.mark.e2e   # each test reads what `tmmoe data` wrote
 

@@ -9,7 +9,7 @@ import pytest
 from replication.data import line_fit
 from replication.errors import InputError
 from replication.processing import lane_reconstruction
-from test_processing_toys import LEFT, W, make_markings, line_offsets, vehicle, EDGE_Y0
+from toys import LEFT, W, make_markings, line_offsets, vehicle, EDGE_Y0
 
 
 def _traffic():

@@ -297,7 +297,7 @@ def test_run_predict_checks_the_window_shape(trained):
 def test_predict_from_a_citysim_directory_runs_the_processing_chain(tmp_path, capsys):
     """``--source`` gives the windows ``tmmoe data`` gives, and the same predictions."""
     pytest.importorskip("replication.data.citysim")
-    from test_processing_toys import citysim_csv, make_markings, markings_csv, toy_traffic
+    from toys import citysim_csv, make_markings, markings_csv, toy_traffic
 
     from replication.experiments import dataset
 

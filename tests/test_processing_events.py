@@ -8,7 +8,7 @@ import pytest
 
 from replication import config
 from replication.processing import events, lane_reconstruction, roadframe, smoothing
-from test_processing_toys import EDGE_Y0, LEFT, W, event_times_by_hand, lane_change_profile, make_markings, vehicle
+from toys import EDGE_Y0, LEFT, W, event_times_by_hand, lane_change_profile, make_markings, vehicle
 
 STEP = 0.1 + 1e-9
 

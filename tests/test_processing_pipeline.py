@@ -12,7 +12,7 @@ import pytest
 
 from replication import cli
 from replication.processing import samples
-from test_processing_toys import citysim_csv, make_markings, markings_csv, toy_traffic
+from toys import citysim_csv, make_markings, markings_csv, toy_traffic
 
 pytest.importorskip("replication.data.citysim")
 

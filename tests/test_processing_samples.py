@@ -7,7 +7,7 @@ import pytest
 
 from replication import config
 from replication.processing import pipeline, samples
-from test_processing_toys import make_markings, toy_traffic
+from toys import make_markings, toy_traffic
 
 
 def test_window_ends_stop_before_lce_and_leave_the_horizon():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from replication.processing import smoothing
-from test_processing_toys import W, vehicle
+from toys import W, vehicle
 
 
 def test_moving_average_keeps_lines_and_removes_noise():

@@ -127,6 +127,12 @@ def test_what_a_kind_of_run_is_said_not_to_run_it_does_not_import(kind):
     assert not wrong, f"{kind} import {wrong}: take them out of readme.RUN_KIND_EXCLUDES and the Makefile's deps"
 
 
+@pytest.mark.parametrize("kind", sorted(readme.RUN_KIND_ENTRY))
+def test_a_module_that_renders_one_table_is_imported_by_no_run_and_no_other_table(kind):
+    imported = readme.imported_modules(config.ROOT, readme.RUN_KIND_ENTRY[kind])
+    assert not set(readme.OWN_RENDERER.values()) & imported
+
+
 def test_the_readme_run_tables_come_from_heads_result_code():
     problems = readme.check_provenance(config.ROOT)
     assert not problems, "\n".join(problems)

@@ -19,7 +19,7 @@ from replication.data.lane_markings import read_lane_markings
 from replication.data.lane_outlines import convert_lanes, outline_sides
 from replication.errors import InputError
 from replication.processing import events, lane_reconstruction, roadframe, smoothing
-from test_processing_toys import event_times_by_hand
+from toys import event_times_by_hand
 
 pytestmark = pytest.mark.unit
 
@@ -218,7 +218,7 @@ def test_tmmoe_data_accepts_the_converted_freeway_b_lines_with_a_scene_on_that_r
     import json
 
     from replication import cli
-    from test_processing_toys import citysim_csv
+    from toys import citysim_csv
 
     src = tmp_path / "freeway_b"
     src.mkdir()

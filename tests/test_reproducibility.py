@@ -10,64 +10,20 @@ Only the wall-time files (``*.timing.json``, ``table1.timings.csv``) and the
 
 from __future__ import annotations
 
-import os
 import subprocess
 from pathlib import Path
 
 import pytest
 
-from protocol_fixtures import make_data_dir
+from smoke_runs import ROOT, env, result_files, smoke_table1
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
-
-ROOT = Path(__file__).resolve().parent.parent
-_RUNS: dict[str, Path] = {}
-
-
-def _env() -> dict:
-    return {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "2", "PYTHONHASHSEED": "0"}
-
-
-def smoke_table1(tmp_path_factory, names=("a", "b")) -> dict[str, Path]:
-    """``make table1 PROFILE=smoke`` from clean into RESULTS_DIR ``name`` for each of ``names``.
-
-    Runs once per session and name (side by side, one job each) on one shared
-    synthetic samples file; returns ``{"data": DATA_DIR, name: RESULTS_DIR, ...}``.
-    """
-    if "data" not in _RUNS:
-        base = tmp_path_factory.mktemp("reproducibility")
-        data = make_data_dir(base / "data", durations=(6,), n_vehicles=30, windows=8)
-        (data / ".done").touch()      # the samples are given: make must not rerun `tmmoe data`
-        (base / "no-csv").mkdir()
-        _RUNS["data"] = data
-    data = _RUNS["data"]
-    procs = {}
-    for name in names:
-        if name in _RUNS:
-            continue
-        cmd = ["make", "--no-print-directory", "table1", "PROFILE=smoke", "JOBS=1", f"DATA_DIR={data}",
-               f"RESULTS_DIR={data.parent / name}", f"CITYSIM_DIR={data.parent / 'no-csv'}"]
-        procs[name] = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                       text=True, env=_env())
-    for name, proc in procs.items():
-        out, err = proc.communicate(timeout=1800)
-        assert proc.returncode == 0, out[-3000:] + err[-3000:]
-        assert "Table 1" in out
-        _RUNS[name] = data.parent / name
-    return dict(_RUNS)
-
-
-def _result_files(results_dir: Path) -> list[Path]:
-    return sorted(p.relative_to(results_dir) for p in results_dir.rglob("*")
-                  if p.is_file() and p.suffix in (".json", ".csv", ".md", ".npz")
-                  and not p.name.endswith((".timing.json", "timings.csv")))
-
 
 def test_two_clean_make_table1_smoke_runs_are_byte_identical(tmp_path_factory):
     runs = smoke_table1(tmp_path_factory)
     a, b = runs["a"], runs["b"]
-    files = _result_files(a)
-    assert _result_files(b) == files
+    files = result_files(a)
+    assert result_files(b) == files
     runs_json = [f for f in files if f.parent.name == "runs" and f.name.count(".") == 1]
     # smoke: 2 models x 2 splits x 2 folds model runs, plus the baselines of each (split, fold)
     assert sum(f.name.startswith(("tmmoe_", "lstm_")) for f in runs_json) == 8, files
@@ -94,7 +50,7 @@ def test_damaged_run_files_stop_make_table1_naming_the_file_and_the_rebuild(tmp_
     table_before = (copy / "table1.md").read_bytes()
     cmd = ["make", "--no-print-directory", "table1", "PROFILE=smoke", "JOBS=1", f"DATA_DIR={runs['data']}",
            f"RESULTS_DIR={copy}", f"CITYSIM_DIR={runs['data'].parent / 'no-csv'}"]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env(), timeout=600)
     assert r.returncode != 0, r.stdout[-2000:]
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
     assert len(errors) == 1 and model.name in errors[0] and "Keras model archive" in errors[0], r.stderr
@@ -103,15 +59,15 @@ def test_damaged_run_files_stop_make_table1_naming_the_file_and_the_rebuild(tmp_
     shutil.copy2(runs["a"] / "runs" / model.name, model)
     pred = sorted(run_dir.glob("lstm_*.predictions.npz"))[0]
     pred.write_bytes(pred.read_bytes()[:-100])
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env(), timeout=600)
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
     assert r.returncode != 0 and len(errors) == 1 and pred.name in errors[0] and "damaged" in errors[0], r.stderr
     assert (copy / "table1.md").read_bytes() == table_before
     # the table command itself refuses it too (not only make's check)
     t = subprocess.run([str(ROOT / ".venv" / "bin" / "tmmoe"), "table1", "--profile", "smoke", "--results-dir",
-                        str(copy), "--quiet"], cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+                        str(copy), "--quiet"], cwd=ROOT, capture_output=True, text=True, env=env(), timeout=600)
     assert t.returncode == 2 and pred.name in t.stderr and "Traceback" not in t.stderr
     # restored: make table1 goes through again without retraining
     shutil.copy2(runs["a"] / "runs" / pred.name, pred)
-    ok = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    ok = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env(), timeout=600)
     assert ok.returncode == 0 and "verify-runs:" in ok.stdout and "Table 1" in ok.stdout, ok.stderr[-2000:]

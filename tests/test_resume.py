@@ -18,7 +18,7 @@ import sys
 
 import pytest
 
-from test_reproducibility import ROOT, _env, smoke_table1
+from smoke_runs import ROOT, env, smoke_table1
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
@@ -49,7 +49,7 @@ def test_killed_run_resumes_from_its_checkpoint_and_matches_an_uninterrupted_run
             "--fold", "0", "--data-dir", str(runs["data"]), "--out", str(out), "--verbose", "0"]
     marker = tmp_path / "killed"
     r = subprocess.run([sys.executable, "-c", KILLER, str(marker), *args], cwd=ROOT, capture_output=True,
-                       text=True, env=_env(), timeout=600)
+                       text=True, env=env(), timeout=600)
     assert r.returncode == -signal.SIGKILL, (r.returncode, r.stderr[-3000:])
     assert marker.exists()
     state = out.with_name(f"{NAME}.partial")
@@ -57,7 +57,7 @@ def test_killed_run_resumes_from_its_checkpoint_and_matches_an_uninterrupted_run
     assert [e["epoch"] for e in json.loads((state / "log.json").read_text())["entries"]] == [0]
 
     r = subprocess.run([str(ROOT / ".venv" / "bin" / "tmmoe"), *args], cwd=ROOT, capture_output=True,
-                       text=True, env=_env(), timeout=600)
+                       text=True, env=env(), timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     timing = json.loads(out.with_name(f"{NAME}.timing.json").read_text())
     assert len(timing["epoch_s"]) == 1          # only the interrupted epoch was trained again

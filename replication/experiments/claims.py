@@ -26,7 +26,7 @@ import pandas as pd
 from replication import config, io, paper, profiles, versions
 from replication.errors import InputError
 from replication.experiments import bootstrap
-from replication.experiments.collect import BASELINE_TASKS, RunPredictions, read_runs
+from replication.experiments.collect import RunPredictions, read_runs
 from replication.experiments.metrics import rounded
 from replication.experiments.provenance import provenance_note
 from replication.scheduling import plan

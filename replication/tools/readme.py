@@ -83,6 +83,9 @@ RUN_KIND_EXCLUDES = {
 """What each kind of producer named on a provenance line does not run: a change there leaves its outputs
 valid (the Makefile's run rules do not depend on it either; tests/test_readme.py checks each against the
 imports of its entry module in :data:`RUN_KIND_ENTRY`)."""
+OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py"}
+"""Modules that render one table only (no run and no other table's rendering imports them): a change there
+is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
                   "baselines runs": "replication/experiments/baselines.py",
                   "rendered at": "replication/experiments/tables.py"}
@@ -295,7 +298,8 @@ def check_provenance(root: Path) -> list[str]:
                 who = {"rendered at": "rendering", "experiments run at": "experiments"}.get(kind, kind)
                 problems.append(f"{source}: its {who} used uncommitted code: "
                                 "commit, regenerate, `make readme`")
-            scope = RESULT_CODE + tuple(f":(exclude){p}" for p in RUN_KIND_EXCLUDES[kind])
+            others = tuple(m for src, m in OWN_RENDERER.items() if src != source)
+            scope = RESULT_CODE + tuple(f":(exclude){p}" for p in RUN_KIND_EXCLUDES[kind] + others)
             for commit in COMMIT.findall(m["commits"]):
                 files = code_changes(root, commit, "HEAD", scope)
                 if files is None:
@@ -306,7 +310,7 @@ def check_provenance(root: Path) -> list[str]:
                             }.get(kind, f"the code of its {kind}")
                     problems.append(f"{source}: {what} changed since commit {commit} "
                                     f"({', '.join(files[:5])}{' ...' if len(files) > 5 else ''}): regenerate it "
-                                    "(`make table1 table2 control`) and run `make readme`")
+                                    "(`make table1 table2 control`, `make claims-table`) and run `make readme`")
     return problems
 
 
