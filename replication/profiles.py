@@ -6,9 +6,9 @@ change versus the paper. Select one with ``PROFILE=...`` (make) or
 ``--profile`` (CLI).
 
     make table1 PROFILE=paper     # days on two CPU cores
-    make table1                   # PROFILE=fast, about 95 min from a fresh clone, data included (README)
+    make table1                   # PROFILE=fast (its wall time: docs/reproducibility.md)
     make table1 PROFILE=control   # one fast configuration trained 3x longer
-    make table1 PROFILE=smoke     # <= 2 min, used by the tests
+    make table1 PROFILE=smoke     # used by the tests
 
 Window selection (``window_stride``, ``max_samples``) applies to the training
 part only: the test set is every window of the test part (all windows of the
@@ -183,7 +183,7 @@ FAST = Profile(
     table2_splits=("vehicle",),
 )
 """The default of ``make table1``: the paper's models trained to convergence
-on two CPU cores (about 95 minutes from a fresh clone, data included: README, "make table1 from a fresh clone").
+on two CPU cores (its wall time from a fresh clone, data included: docs/reproducibility.md).
 
 Changes versus the paper (everything else is the paper's protocol, including
 the models' sizes and all three input lengths):

@@ -30,8 +30,8 @@ difference to ridge on the last step:
 The profile chooses the inputs: ``--profile fast-causal`` runs the same
 experiments on causal inputs (``samples_{D}s_causal.npz``) beside that
 profile's Table 1 runs, so the two reports give the effect of the look-ahead
-on each. Not measured here: TMMOE on all windows (about 3.4 times the
-``fast`` run's 20-50 minutes on two cores).
+on each. Not measured here: TMMOE on all windows (the ``claims`` profile
+trains it, docs/claims.md).
 """
 
 from __future__ import annotations

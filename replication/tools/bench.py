@@ -14,25 +14,11 @@ after warm-up; nothing here is a timed test):
   epochs x 2 models x 3 input lengths) from the measured throughputs and the
   windows in ``DATA_DIR/samples_{D}s.npz``.
 
-    tmmoe bench                  # about 5 min on 2 idle cores
+    tmmoe bench
     tmmoe bench --quick          # tiny sizes, a plumbing check (seconds)
 
-A real output (``tmmoe bench --data-dir data/smoke`` on the 2-core machine of
-docs/performance.md while other jobs kept the load average near 11, so the
-absolute numbers are about 3x below idle ones):
-
-    tmmoe bench: T=60 steps (6 s), F=43, batch 256, median of 5 after warm-up, all intra-op threads
-    training throughput TMMOE:             125.4 samples/s
-    training throughput LSTM baseline:    1464.3 samples/s
-    inference latency batch 1: TMMOE    11.32 ms, LSTM     0.49 ms  (XLA tf.function; TMMOE 88 samples/s)
-    inference latency batch 256: TMMOE   612.81 ms, LSTM    53.30 ms  (XLA tf.function; TMMOE 418 samples/s)
-    data processing wall time: 10.06 s  (data/smoke/data_report.json, surrogate of 6 min)
-    paper profile (Table 1: 10 folds x 200 epochs x 2 models x 3 lengths): estimated 6.0 d
-      per (model, D): lstm 3s 2.4 h, lstm 6s 4.0 h, lstm 9s 4.9 h, tmmoe 3s 1.2 d, tmmoe 6s 2.0 d, tmmoe 9s 2.4 d
-      samples: D=3s from samples_3s.npz; D=6s from samples_6s.npz; D=9s from samples_9s.npz; epoch = 72% train + 8% validation; other D scaled linearly in T
-
-TensorFlow is imported inside :func:`command` only.
-"""  # noqa: E501 (the example output above is quoted as printed)
+A measured output, and what each figure means: docs/performance.md.
+"""
 
 from __future__ import annotations
 
