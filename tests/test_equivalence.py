@@ -123,3 +123,15 @@ def test_every_profile_is_written_beside_the_pipeline_so_a_change_to_fast_alone_
     got["fast"]["epochs"] += 1
     (b / "profiles.json").write_text(json.dumps(got))
     assert equivalence.compare_trees(a, b)[1] == ["profiles.json: its fields differ (fast)"]
+    # a profile only the new commit has changes no result of the old one; one it dropped does
+    got["fast"]["epochs"] -= 1
+    added = {**got, "claims-new": dict(got["fast"], name="claims-new")}
+    (b / "profiles.json").write_text(json.dumps(added))
+    assert equivalence.compare_trees(a, b) == (1, [])
+    assert equivalence.added_profiles(a / "profiles.json", b / "profiles.json") == ["claims-new"]
+    dropped = {n: v for n, v in got.items() if n != "control"}
+    (b / "profiles.json").write_text(json.dumps(dropped))
+    assert equivalence.compare_trees(a, b)[1] == ["profiles.json: its fields differ (control)"]
+    text = equivalence.render_record("a" * 40, "b" * 40, 115, (1.0, 2.0), "2026-12-19", ["claims-new"])
+    assert "Profiles added at `bbbbbbbbbbbb`, which no result of `aaaaaaaaaaaa` came from: `claims-new`" in text
+    assert equivalence.RECORD.search(text)

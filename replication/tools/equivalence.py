@@ -135,6 +135,8 @@ def difference(a: Path, b: Path, root_a: Path, root_b: Path) -> str | None:
                 if p.dtype != q.dtype or p.shape != q.shape or not np.array_equal(p, q, equal_nan=p.dtype.kind in "fc"):
                     return f"array '{key}' differs"
         return None
+    if a.name == PROFILES_FILE:
+        return _profiles_difference(a, b)
     raw_a, raw_b = a.read_bytes(), b.read_bytes()
     if a.suffix not in (".json", ".csv", ".md", ".txt"):
         return None if raw_a == raw_b else f"{len(raw_b):,} bytes differ from {len(raw_a):,}"
@@ -199,12 +201,32 @@ json.dump({n: p.as_dict() for n, p in sorted(profiles.PROFILES.items())}, sys.st
 tables another, so a change to the ``fast`` profile alone shows here."""
 
 
+PROFILES_FILE = "profiles.json"
+
+
+def added_profiles(a: Path, b: Path) -> list[str]:
+    """The profiles of ``b``'s ``profiles.json`` that ``a``'s lacks (new protocols: no result of ``a`` came
+    from them)."""
+    return sorted(set(json.loads(b.read_text())) - set(json.loads(a.read_text())))
+
+
+def _profiles_difference(a: Path, b: Path) -> str | None:
+    """How the profiles both commits have differ, or a profile of ``a`` that ``b`` lacks; a profile
+    that only ``b`` has changes no result of ``a`` and is named in the record instead."""
+    x, y = json.loads(a.read_text()), json.loads(b.read_text())
+    gone = sorted(set(x) - set(y))
+    changed = sorted(n for n in set(x) & set(y) if x[n] != y[n])
+    if gone or changed:
+        return "its fields differ (" + ", ".join((gone + changed)[:5]) + ")"
+    return None
+
+
 def write_profiles(src: Path, out: Path) -> None:
     """``out/profiles.json``: :data:`PROFILES_SCRIPT` run with the package of the clone ``src``."""
     env = {**os.environ, "PYTHONPATH": str(src)}
     text = subprocess.run([str(src / ".venv" / "bin" / "python"), "-c", PROFILES_SCRIPT], cwd=src, env=env,
                           check=True, capture_output=True, text=True).stdout
-    (out / "profiles.json").write_text(text)
+    (out / PROFILES_FILE).write_text(text)
 
 
 def build(root: Path, commit: str, work: Path, log) -> tuple[Path, float]:
@@ -237,14 +259,17 @@ def build(root: Path, commit: str, work: Path, log) -> tuple[Path, float]:
     return out, time.perf_counter() - start
 
 
-def render_record(old: str, new: str, compared: int, walls: tuple[float, float], date: str) -> str:
+def render_record(old: str, new: str, compared: int, walls: tuple[float, float], date: str,
+                  added: list[str] = ()) -> str:
     goals = "; ".join("make " + " ".join(g) for g in PIPELINE)
+    extra = (f" Profiles added at `{new[:12]}`, which no result of `{old[:12]}` came from: "
+             f"{', '.join(f'`{n}`' for n in added)}; every profile both commits have is the same." if added else "")
     return (f"# Commits `{old[:12]}` and `{new[:12]}` make the same results\n\n"
             f"Checked by `tmmoe equivalence --old {old[:12]} --new {new[:12]}` on {date}: both commits cloned, "
             f"the smoke pipeline run in each ({goals}; {SIM_MINUTES} minutes of surrogate traffic; "
             f"{walls[0]:.0f} s and {walls[1]:.0f} s), and every file they wrote compared "
             "(replication/tools/equivalence.py says how). None differs: a table made at either commit is "
-            "what the other makes, and `tmmoe readme --check` counts them as one.\n\n"
+            "what the other makes, and `tmmoe readme --check` counts them as one." + extra + "\n\n"
             f"Equivalent: commit `{old}` and commit `{new}`, {compared} files compared, none differing.\n")
 
 
@@ -300,7 +325,8 @@ def command(args: argparse.Namespace) -> int:
         for d in diffs[:40]:
             print(f"  {d}")
         return 1
-    text = render_record(old, new, compared, tuple(walls), datetime.date.today().isoformat())
+    added = added_profiles(outs[0] / PROFILES_FILE, outs[1] / PROFILES_FILE)
+    text = render_record(old, new, compared, tuple(walls), datetime.date.today().isoformat(), added)
     path = root / RECORD_DIR / f"{old[:12]}-{new[:12]}.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     io.write_text(path, text)
