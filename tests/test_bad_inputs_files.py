@@ -307,9 +307,9 @@ def test_stale_temporary_files_of_killed_writers_are_removed(source, tmp_path):
 
 
 # === round two: make's stamps ===============================================================
-def _make(*args, **env) -> subprocess.CompletedProcess:
+def _make(*args, **extra) -> subprocess.CompletedProcess:
     return subprocess.run(["make", "--no-print-directory", *args], cwd=ROOT, capture_output=True, text=True,
-                          env={**env(), **env}, timeout=300)
+                          env={**env(), **extra}, timeout=300)
 
 
 @pytest.mark.e2e

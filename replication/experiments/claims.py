@@ -246,7 +246,7 @@ def make_claims(profile: str = "claims", results_dir: str | Path | None = None,
     causal_results_dir = Path(causal_results_dir or profiles.default_dir("results", twin.name))
     entries = [(base, results_dir), (twin, causal_results_dir)]
     cells, claims, runs = collect(entries)
-    provenance = provenance_note(runs, versions.environment()) if runs else ["No run is done yet."]
+    provenance = provenance_note(runs, versions.environment())   # names the rendering commit with no run done too
     md = markdown(base, cells, claims, provenance, timing_frame(entries))
     io.write_csv(results_dir / "claims_cells.csv", cells)
     io.write_csv(results_dir / "claims.csv", claims)
