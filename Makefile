@@ -244,8 +244,9 @@ CLAIMS_RESULTS_DIR        ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)))
 CLAIMS_CAUSAL_RESULTS_DIR ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal))
 AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), && $(TMMOE) store put $@ --profile $(PROFILE) \
                --store-dir $(STORE_ROOT)/$(PROFILE))
-# the run files of the cells named in CELLS (e.g. "6s_random 6s_vehicle"), model runs and baselines
-CELL_RUNS    = $(foreach c,$(CELLS),$(filter %_$(c)_f0.json %_$(c)_f1.json %_$(c)_f2.json,$(RUNS_TABLE1) $(RUNS_BASELINES)))
+# the model runs of the cells named in CELLS (e.g. "6s_random 6s_vehicle"); the claims compare models with
+# models, so no baselines run is made
+CELL_RUNS    = $(foreach c,$(CELLS),$(filter %_$(c)_f0.json %_$(c)_f1.json %_$(c)_f2.json,$(RUNS_TABLE1)))
 CLAIMS_RUN   = $(MAKE) --no-print-directory claims-cells PROFILE=$(1) CELLS="$(2)" RESULTS_DIR=$(3)
 CLAIMS_BASE  = $(call CLAIMS_RUN,$(CLAIMS),$(1),$(CLAIMS_RESULTS_DIR))
 CLAIMS_TWIN  = $(call CLAIMS_RUN,$(CLAIMS)-causal,$(1),$(CLAIMS_CAUSAL_RESULTS_DIR))

@@ -134,11 +134,16 @@ def _runs(tmp_path):
 
 def test_stored_runs_restore_byte_for_byte_and_newer_than_the_checkout(tmp_path):
     results, specs, directory = _runs(tmp_path)
-    assert len(store.stored_names(directory)) == len(specs) == 12
+    assert len(store.stored_names(directory)) == len(specs) == 8      # the model runs only
+    # the test set's truths are kept once for all runs (they share one test set), spliced back exactly
+    shared = sorted((directory / store.SHARED_DIR).iterdir())
+    assert len(shared) == len(store.SHARED_ARRAYS)
+    record = store.read_record(directory, specs[0].name)
+    assert [c["member"] for c in record["spliced"][f"{specs[0].name}.predictions.npz"]] == list(store.SHARED_ARRAYS)
     fresh = tmp_path / "fresh"
     before = time.time() - 1
     out = store.restore(P, fresh, directory)
-    assert len(out["restored"]) == 12 and not out["present"] and not out["not stored"]
+    assert len(out["restored"]) == 8 and not out["present"] and not out["not stored"]
     for spec in specs:
         for role in ("result", "predictions", "history", "timing", "model"):
             src, dst = getattr(spec.files(results), role), getattr(spec.files(fresh), role)
@@ -162,7 +167,8 @@ def _rewrite_archive(directory: Path, name: str, edit) -> None:
             tar.addfile(info, _io.BytesIO(data))
 
 
-@pytest.mark.parametrize("damage", ["archive byte", "result edited", "consistent edit", "record missing file"])
+@pytest.mark.parametrize("damage", ["archive byte", "result edited", "consistent edit", "record missing file",
+                                    "shared part"])
 def test_a_damaged_or_edited_stored_run_is_refused_by_name_and_nothing_is_served(tmp_path, damage):
     results, specs, directory = _runs(tmp_path)
     name = "tmmoe_6s_random_f0"
@@ -179,19 +185,28 @@ def test_a_damaged_or_edited_stored_run_is_refused_by_name_and_nothing_is_served
     elif damage == "consistent edit":
         # predictions edited inside the archive and the store's record recomputed to match: the run's
         # own digests (in its result file) still refuse it
-        def edit(members):
+        def edit(members):      # a byte of the zip's central directory (the end of the file), not a spliced part
             members[f"{name}.predictions.npz"] = members[f"{name}.predictions.npz"][:-10] + b"0123456789"
         _rewrite_archive(directory, name, edit)
         record = json.loads((directory / f"{name}.store.json").read_text())
         with tarfile.open(directory / f"{name}.tar.xz", "r:xz") as tar:
             for m in tar.getmembers():
-                record["members"][m.name] = store._digest(tar.extractfile(m).read())
+                data = tar.extractfile(m).read()
+                if m.name in record["spliced"]:
+                    pieces = {c["sha256"]: (directory / store.SHARED_DIR / c["sha256"]).read_bytes()
+                              for c in record["spliced"][m.name]}
+                    data = store.splice(data, record["spliced"][m.name], pieces)
+                record["members"][m.name] = store._digest(data)
         record["archive"] = store._digest((directory / f"{name}.tar.xz").read_bytes())
         (directory / f"{name}.store.json").write_text(json.dumps(record))
         where = directory / f"{name}.json"
-    else:
+    elif damage == "record missing file":
         (directory / f"{name}.tar.xz").unlink()
         where = directory / f"{name}.tar.xz"
+    else:                 # a shared piece cut short: every run that splices it in is refused
+        cut = store.read_record(directory, name)["spliced"][f"{name}.predictions.npz"][0]
+        where = directory / store.SHARED_DIR / cut["sha256"]
+        where.write_bytes(where.read_bytes()[:-1])
     fresh = tmp_path / "fresh"
     with pytest.raises(InputError) as err:
         store.restore(P, fresh, directory)
@@ -204,10 +219,12 @@ def test_a_damaged_or_edited_stored_run_is_refused_by_name_and_nothing_is_served
 
 def test_a_different_run_under_a_stored_name_is_refused(tmp_path):
     results, specs, directory = _runs(tmp_path)
-    spec = next(s for s in specs if s.kind == "baselines")
+    spec = specs[0]
     other = tmp_path / "other"
     write_fake_runs(other, P, lambda s: (0.5, 3.0, 0.4), lambda name, s: 0.6 if name in ("majority",
                     "logistic_regression") else 3.0)
+    with zipfile.ZipFile(spec.files(other).model, "w") as zf:
+        zf.writestr("config.json", "{}")
     with pytest.raises(InputError, match="a different run"):
         store.put(spec.path(other), directory)
     with pytest.raises(InputError, match="differs from the stored run"):
@@ -224,8 +241,12 @@ def test_every_run_stored_in_the_repository_is_intact_and_planned():
             data = store.read_stored(directory, name)
             result = json.loads(data[f"{name}.json"])
             assert result["run"]["profile"] == prof.name and f"{name}.predictions.npz" in data
-        leftovers = {p.name.split(".")[0] for p in directory.iterdir()} - set(store.stored_names(directory))
+        leftovers = {p.name.split(".")[0] for p in directory.iterdir() if p.is_file()} - set(store.stored_names(directory))
         assert not leftovers, f"files in {directory} without a record: {sorted(leftovers)}"
+        used = {c["sha256"] for n in store.stored_names(directory)
+                for cuts in store.read_record(directory, n).get("spliced", {}).values() for c in cuts}
+        pieces = {p.name for p in (directory / store.SHARED_DIR).glob("*")}
+        assert pieces == used, f"shared pieces no run splices in: {sorted(pieces - used)}"
 
 
 # --- make claims on the smoke profile ----------------------------------------------------------
@@ -276,7 +297,7 @@ def test_make_claims_stores_resumes_restores_and_refuses(tmp_path):
     # the killed run resumed from its checkpoint: only its second epoch was trained again
     assert len(json.loads((a / "runs" / f"{name}.timing.json").read_text())["epoch_s"]) == 1
     n_runs = len(store.planned(P))
-    assert len(store.stored_names(st / "claims-smoke")) == n_runs == 12
+    assert len(store.stored_names(st / "claims-smoke")) == n_runs == 8
     assert "store: 0 run(s) restored" in r.stdout
     md = (a / "claims.md").read_text()
     assert "# The paper's claims on two models per cell" in md and "(2 of 2 models)" in md
@@ -288,6 +309,7 @@ def test_make_claims_stores_resumes_restores_and_refuses(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert f"store: {n_runs} run(s) restored" in r.stdout
     assert "tmmoe run " not in r.stdout and "tmmoe baselines " not in r.stdout
+    assert not (a / "runs" / "baselines_6s_random_f0.json").exists()     # the claims make no baselines run
     for f in ("claims.md", "claims.csv", "claims_cells.csv"):
         assert (b / f).read_bytes() == (a / f).read_bytes(), f
 

@@ -116,9 +116,8 @@ def collect(entries: list[tuple[profiles.Profile, Path]]) -> tuple[pd.DataFrame,
         for d, split in prof.cell_ids:
             key = cell_label(prof, d, split)
             cells[key] = (prof, d, split)
-            for model in (*prof.models, "baselines"):
-                specs = [plan.RunSpec("model" if model != "baselines" else "baselines", d, split, k,
-                                      model=None if model == "baselines" else model) for k in prof.fold_ids]
+            for model in prof.models:
+                specs = [plan.RunSpec("model", d, split, k, model=model) for k in prof.fold_ids]
                 present = [s for s in specs if s.path(results_dir).is_file()]
                 runs.update({f"{prof.name}/{k}": v for k, v in
                              read_runs(present, Path(results_dir), prof).items()})
@@ -198,12 +197,12 @@ def progress_lines(timings: pd.DataFrame) -> list[str]:
     """What is done and what is left: per cell and model, each fold's wall time (min) or ``-``."""
     done = timings.dropna(subset=["wall_s"])
     lines = [f"Runs done: {len(done)} of {len(timings)}; wall time {done.wall_s.sum() / 3600:.2f} h in all "
-             "(one core per run, two runs at a time, on the machine that made each run; baselines "
-             "runs included). Wall time per run in minutes, by fold (- not yet run):", "",
-             "| Cell | TMMOE | LSTM | Baselines |", "|---|---|---|---|"]
+             "(one core per run, two runs at a time, on the machine that made each run). Wall time per run "
+             "in minutes, by fold (- not yet run):", "",
+             "| Cell | TMMOE | LSTM |", "|---|---|---|"]
     for cell, group in timings.groupby("cell", sort=False):
         row = []
-        for kind in ("tmmoe", "lstm", "baselines"):
+        for kind in ("tmmoe", "lstm"):
             g = group[group.kind == kind].sort_values("fold")
             row.append(", ".join("-" if pd.isna(w) else f"{w / 60:.1f}" for w in g.wall_s))
         lines.append(f"| {cell} | " + " | ".join(row) + " |")
@@ -225,7 +224,7 @@ def timing_frame(entries: list[tuple[profiles.Profile, Path]]) -> pd.DataFrame:
     """One row per planned run of the cells: its cell, kind, fold and wall time (NaN: not done)."""
     rows = []
     for prof, results_dir in entries:
-        specs = plan.table1_runs(prof) + plan.baseline_runs(prof)
+        specs = plan.table1_runs(prof)
         for spec in sorted(specs, key=lambda s: prof.cell_ids.index((s.duration, s.split))):
             files, wall = spec.files(results_dir), None
             if files.result.is_file() and files.timing.is_file():

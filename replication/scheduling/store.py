@@ -6,9 +6,12 @@ A run under ``RESULTS_DIR/runs/`` lives as long as the checkout it was made in.
 * ``<name>.json``: the run's result file, byte for byte (it records the digests
   of its predictions and history, :mod:`.verify`);
 * ``<name>.tar.xz``: its history, timing, predictions and, below
-  :data:`MAX_MODEL_BYTES`, its ``.keras`` (each member byte for byte);
-* ``<name>.store.json``: the archive's size and SHA-256, every member's, and
-  the commit that stored it.
+  :data:`MAX_MODEL_BYTES`, its ``.keras``; the predictions without the
+  compressed data of the test set's truths (:data:`SHARED_ARRAYS`), which
+  every run of a cell holds alike and which are kept once, in
+  ``shared/<sha256>``, and spliced back byte for byte;
+* ``<name>.store.json``: the archive's size and SHA-256, every member's (as
+  the run wrote it), the splices, and the commit that stored it.
 
 ``tmmoe store restore`` unpacks every stored run of a profile that
 ``RESULTS_DIR`` lacks, after checking the archive, every member and the run's
@@ -29,7 +32,9 @@ import json
 import lzma
 import os
 import tarfile
+import struct
 import tempfile
+import zipfile
 from pathlib import Path
 
 from replication import config, io, profiles, versions
@@ -37,8 +42,11 @@ from replication.errors import InputError
 from replication.scheduling import plan, verify
 from replication.scheduling.plan import RunFiles
 
-MAX_MODEL_BYTES = 4 << 20
-"""A run's ``.keras`` is stored when at most this size (the paper's TMMOE is about 1 MB)."""
+MAX_MODEL_BYTES = 1 << 20
+"""A run's ``.keras`` is stored when at most this size: the LSTM's is, TMMOE's (2.2 MB) is not."""
+SHARED_ARRAYS = ("lon_true.npy", "lat_true.npy")
+"""Members of a predictions file that every run of a cell holds alike (the test set's truths, half its bytes)."""
+SHARED_DIR = "shared"
 MEMBERS = ("history", "timing", "predictions", "model")
 """The companions of a run's result file that its archive holds (those that exist)."""
 
@@ -59,6 +67,42 @@ def _refuse(what: str, path: Path, name: str) -> InputError:
     return InputError(f"stored run {name} is refused: {what}", path=path,
                       hint=f"restore it from git (`git checkout -- {path.parent}/{name}.*`), or delete "
                            f"{path.parent}/{name}.* so that `make claims` trains the run again")
+
+
+def cut_shared(npz: bytes) -> tuple[bytes, list[dict], dict[str, bytes]]:
+    """``npz`` without the compressed data of its :data:`SHARED_ARRAYS` members: the rest of its bytes,
+    the cuts (``member``, ``offset`` into ``npz``, ``bytes``, ``sha256``) and the pieces cut, by SHA-256."""
+    cuts, pieces = [], {}
+    with zipfile.ZipFile(_io.BytesIO(npz)) as zf:
+        for info in zf.infolist():
+            if info.filename not in SHARED_ARRAYS:
+                continue
+            h = info.header_offset
+            if npz[h:h + 4] != b"PK\x03\x04":
+                raise ValueError(f"no local header for {info.filename} at {h}")
+            name_len, extra_len = struct.unpack("<HH", npz[h + 26:h + 30])
+            start = h + 30 + name_len + extra_len
+            piece = npz[start:start + info.compress_size]
+            cuts.append({"member": info.filename, "offset": start, **_digest(piece)})
+            pieces[cuts[-1]["sha256"]] = piece
+    cuts.sort(key=lambda c: c["offset"])
+    rest, pos = [], 0
+    for c in cuts:
+        rest.append(npz[pos:c["offset"]])
+        pos = c["offset"] + c["bytes"]
+    rest.append(npz[pos:])
+    return b"".join(rest), cuts, pieces
+
+
+def splice(rest: bytes, cuts: list[dict], pieces: dict[str, bytes]) -> bytes:
+    """The inverse of :func:`cut_shared`: ``rest`` with every cut piece put back at its offset."""
+    out, pos, shift = [], 0, 0
+    for c in sorted(cuts, key=lambda c: c["offset"]):
+        at = c["offset"] - shift            # where the piece was cut out of ``rest``
+        out += [rest[pos:at], pieces[c["sha256"]]]
+        pos, shift = at, shift + c["bytes"]
+    out.append(rest[pos:])
+    return b"".join(out)
 
 
 def stored_names(directory: Path) -> list[str]:
@@ -86,9 +130,17 @@ def put(result_path: str | Path, directory: str | Path) -> dict:
         path = getattr(files, role)
         if path.is_file() and (role != "model" or path.stat().st_size <= MAX_MODEL_BYTES):
             members[path.name] = path.read_bytes()
+    packed, cuts = dict(members), []
+    if files.predictions.name in packed:
+        packed[files.predictions.name], cuts, pieces = cut_shared(packed[files.predictions.name])
+        for sha, piece in pieces.items():
+            path = directory / SHARED_DIR / sha
+            if not path.is_file():
+                with io.atomic_path(path, suffix="") as tmp:
+                    tmp.write_bytes(piece)
     buf = _io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w:xz", preset=9 | lzma.PRESET_EXTREME) as tar:
-        for member, data in sorted(members.items()):
+        for member, data in sorted(packed.items()):
             if member == files.result.name:
                 continue
             info = tarfile.TarInfo(member)
@@ -97,6 +149,7 @@ def put(result_path: str | Path, directory: str | Path) -> dict:
     archive = buf.getvalue()
     record = {"run": name, "archive": _digest(archive),
               "members": {m: _digest(d) for m, d in sorted(members.items())},
+              "spliced": {files.predictions.name: cuts} if cuts else {},
               "stored_at_commit": (versions.git_state() or {}).get("commit")}
     with io.atomic_path(directory / f"{name}.tar.xz") as tmp:
         tmp.write_bytes(archive)
@@ -140,6 +193,18 @@ def read_stored(directory: str | Path, name: str) -> dict[str, bytes]:
                 out[info.name] = tar.extractfile(info).read()
     except (tarfile.TarError, lzma.LZMAError, EOFError) as exc:
         raise _refuse(f"its archive is unreadable ({exc})", archive_path, name) from None
+    for member, cuts in (record.get("spliced") or {}).items():
+        if member not in out:
+            raise _refuse(f"its archive lacks {member}", archive_path, name)
+        pieces = {}
+        for c in cuts:
+            path = directory / SHARED_DIR / c["sha256"]
+            piece = path.read_bytes() if path.is_file() else None
+            if piece is None or _digest(piece) != {"bytes": c["bytes"], "sha256": c["sha256"]}:
+                raise _refuse(f"the shared part of its {c['member']} is " + ("missing" if piece is None else
+                              "damaged or edited"), path, name)
+            pieces[c["sha256"]] = piece
+        out[member] = splice(out[member], cuts, pieces)
     if set(out) != set(record["members"]):
         raise _refuse(f"it holds {sorted(out)}, its record names {sorted(record['members'])}", archive_path, name)
     for member, data in out.items():
@@ -203,17 +268,19 @@ def restore(profile: profiles.Profile, results_dir: str | Path, directory: str |
 
 
 def planned(profile: profiles.Profile) -> list[plan.RunSpec]:
-    """Every run of the profile (Table 1's model and baselines runs, then Table 2's), each once."""
-    return list({s.name: s for s in plan.table1_runs(profile) + plan.baseline_runs(profile)
-                 + plan.table2_runs(profile)}.values())
+    """Every model run of the profile (Table 1's, then Table 2's), each once: the claims compare models
+    with models, so the baselines runs are not part of them (docs/claims.md)."""
+    return list({s.name: s for s in plan.table1_runs(profile) + plan.table2_runs(profile)}.values())
 
 
 def size_report(directory: str | Path) -> list[dict]:
-    """Bytes in the store per run (result file, archive and record)."""
+    """Bytes in the store per run (result file, archive and record), and of the shared parts."""
     rows = []
     for name in stored_names(directory):
         files = [Path(directory) / f"{name}{s}" for s in (".json", ".tar.xz", ".store.json")]
         rows.append({"run": name, "bytes": sum(f.stat().st_size for f in files if f.is_file())})
+    shared = sorted((Path(directory) / SHARED_DIR).glob("*"))
+    rows.append({"run": f"{SHARED_DIR}/ ({len(shared)} pieces)", "bytes": sum(f.stat().st_size for f in shared)})
     return rows
 
 
@@ -254,5 +321,5 @@ def command(args: argparse.Namespace) -> int:
     rows = size_report(directory)
     for r in rows:
         print(f"{r['run']}\t{r['bytes'] / 1e6:.2f} MB")
-    print(f"total\t{sum(r['bytes'] for r in rows) / 1e6:.2f} MB in {len(rows)} run(s)")
+    print(f"total\t{sum(r['bytes'] for r in rows) / 1e6:.2f} MB in {len(rows) - 1} run(s) and the shared parts")
     return 0
