@@ -61,22 +61,15 @@ def test_npy_that_is_not_numpy(tmp_path):
 
 
 @pytest.mark.e2e
-def test_broken_pickle_with_the_opt_in_flag(tmp_path):
+@pytest.mark.parametrize("payload, message", [
+    (pickle.dumps({"lanes": [1, 2, 3]}, protocol=2)[:-5], "could not be unpickled"),     # a cut-short pickle
+    (pickle.dumps(42, protocol=2), "holds a Python int, not an array of lane polygons"),
+], ids=["broken pickle", "pickle that is not an array"])
+def test_convert_lanes_pickle_with_the_opt_in_flag(tmp_path, payload, message):
     src = tmp_path / "lanes.npy"
-    src.write_bytes(pickle.dumps({"lanes": [1, 2, 3]}, protocol=2)[:-5])   # a cut-short pickle
+    src.write_bytes(payload)
     dst = tmp_path / "out" / "lane_markings.csv"
-    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "10", "--allow-pickle"), str(src),
-                       "could not be unpickled")
-    assert not dst.parent.exists()
-
-
-@pytest.mark.e2e
-def test_convert_lanes_pickle_that_is_not_an_array(tmp_path):
-    src = tmp_path / "lanes.npy"
-    src.write_bytes(pickle.dumps(42, protocol=2))
-    dst = tmp_path / "out" / "lane_markings.csv"
-    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "10", "--allow-pickle"), str(src),
-                       "holds a Python int, not an array of lane polygons")
+    assert_clear_error(tmmoe("convert-lanes", src, dst, "--px-per-ft", "10", "--allow-pickle"), str(src), message)
     assert not dst.parent.exists()
 
 
