@@ -180,12 +180,42 @@ def main(argv: list[str] | None = None) -> int:
     return rc
 
 
+def import_tensorflow_quietly() -> None:
+    """Import TensorFlow and Keras with the C++ start-up lines kept off stderr.
+
+    Loading TensorFlow's shared libraries, and its first probe of the devices,
+    print a few lines (CUDA probing, absl's pre-initialisation warning, a
+    failed ``cuInit`` on a machine without a GPU) straight to file descriptor
+    2, some of them at error level; a command's one-line error would follow
+    them. The devices are probed here too, while the lines go nowhere. The
+    ``tmmoe`` commands that use a model import TensorFlow through this
+    function; ``TF_CPP_MIN_LOG_LEVEL=0`` (or 1) shows the lines again. A
+    failing import still raises its Python error.
+    """
+    if "tensorflow" in sys.modules or os.environ.get("TF_CPP_MIN_LOG_LEVEL", "2") in ("0", "1"):
+        import keras  # noqa: F401
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        import tensorflow
+        import keras  # noqa: F401,F811
+
+        tensorflow.config.list_physical_devices()   # the device probe (cuInit) prints its own lines
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 def _dispatch(args) -> tuple[int, str | None]:
     """Run the command: its exit code, and for bad input or a file-system failure exit code 2 and
     the one line to print."""
     try:
         if args.command in USES_TENSORFLOW:
-            from replication.serving.registration import import_tensorflow_quietly
             import_tensorflow_quietly()
         return int(args._run(args) or 0), None
     except InputError as exc:
