@@ -141,7 +141,8 @@ def collect(entries: list[tuple[profiles.Profile, Path]]) -> tuple[pd.DataFrame,
         for task, metric in TASKS:
             pa = paper.TABLE1[(ma, da)][task][metric]
             pb = paper.TABLE1[(mb, db)][task][metric]
-            row = {"claim": claim, "cell": key, "task": task, "metric": metric,
+            row = {"claim": claim, "cell": key, "model_a": ma, "cell_b": key_b, "model_b": mb,
+                   "task": task, "metric": metric,
                    "paper_a": pa, "paper_b": pb, "n": len(folds), "planned": min(na, nb),
                    "diff": None, "lo": None, "hi": None, "per_fold": None, "vehicles": None,
                    "verdict": "not yet computed"}
@@ -183,9 +184,7 @@ def markdown(profile: profiles.Profile, cells: pd.DataFrame, claims: pd.DataFram
              "not resolved: it holds 0.", ""]
     lines += ["| Claim | Cell | Task | Paper | Ours | Difference [95 %] | Verdict |", "|---|---|---|---|---|---|---|"]
     for r in claims.itertuples():
-        ma, mb = _models(r.claim)
-        key_b = _cell_b(r.claim, r.cell)
-        ours = f"{_ours(cells, r.cell, ma, r.task)} vs {_ours(cells, key_b, mb, r.task)}"
+        ours = f"{_ours(cells, r.cell, r.model_a, r.task)} vs {_ours(cells, r.cell_b, r.model_b, r.task)}"
         diff = "" if r.diff is None or pd.isna(r.diff) else f"{r.diff:+.4f} [{r.lo:+.4f}, {r.hi:+.4f}]"
         lines.append(f"| {r.claim} | {r.cell} | {LABEL[r.task]} | {r.paper_a:g} vs {r.paper_b:g} | {ours} | "
                      f"{diff} | {r.verdict} ({r.n} of {r.planned} models) |")
@@ -207,17 +206,6 @@ def progress_lines(timings: pd.DataFrame) -> list[str]:
             row.append(", ".join("-" if pd.isna(w) else f"{w / 60:.1f}" for w in g.wall_s))
         lines.append(f"| {cell} | " + " | ".join(row) + " |")
     return lines
-
-
-def _models(claim: str) -> tuple[str, str]:
-    return ("tmmoe", "lstm") if claim == "TMMOE beats LSTM" else ("tmmoe", "tmmoe")
-
-
-def _cell_b(claim: str, cell: str) -> str:
-    if claim == "TMMOE beats LSTM":
-        return cell
-    d = claim.split(" beats ")[1].split(" s")[0]
-    return f"{d} s," + cell.split(" s,", 1)[1]
 
 
 def timing_frame(entries: list[tuple[profiles.Profile, Path]]) -> pd.DataFrame:
