@@ -102,13 +102,12 @@ SOURCE_DIR  := $(CITYSIM_DIR)
 SOURCE_DEP  :=
 endif
 # the paper's inputs, and the same windows with causal inputs (the *-causal profiles), from one `tmmoe data`
-SAMPLES     := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s.npz)
-SAMPLES_CAUSAL := $(foreach d,3 6 9,$(DATA_DIR)/samples_$(d)s_causal.npz)
+SAMPLES     := $(foreach d,$(INPUT_LENGTHS),$(DATA_DIR)/samples_$(d)s.npz)
+SAMPLES_CAUSAL := $(foreach d,$(INPUT_LENGTHS),$(DATA_DIR)/samples_$(d)s_causal.npz)
 PROFILE_SAMPLES := $(if $(filter %-causal,$(PROFILE)),$(SAMPLES_CAUSAL),$(SAMPLES))
 DATA_SIG    := $(DATA_DIR)/.source
-DATA_CODE   := $(wildcard replication/processing/*.py) replication/data/citysim.py replication/data/lane_markings.py \
-               replication/data/line_fit.py replication/data/plausibility.py \
-               replication/data/sources.py replication/data/formats.py replication/data/highd.py replication/data/ngsim.py
+# every reader (replication/data/formats.py) and the processing chain
+DATA_CODE   := $(wildcard replication/processing/*.py replication/data/*.py)
 # what DATA_DIR was made from (replication/processing/signature.py): the source folder, the settings,
 # each source CSV's size and time, the outputs missing; the data are remade when it changes
 SIGNATURE    = $(PY) -m replication.processing.signature --source '$(SOURCE_DIR)' --data-dir '$(DATA_DIR)' \

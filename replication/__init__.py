@@ -12,17 +12,13 @@ Subpackages, in the order of the pipeline (docs/design.md, "Layout"):
 Beside them: replication.paper (what the paper reports), replication.profiles (the
 protocols), replication.config (constants, paths, the seeds).
 
-After ``import replication``, ``keras.saving.load_model`` reads the package's
-saved models (the custom layers are registered when Keras is first imported,
-see :mod:`replication.serving.registration`); ``replication.load_run(path)`` loads a
-run for prediction in physical units (:mod:`replication.serving.predict`).
+``import replication`` costs no TensorFlow. ``import replication.models`` registers the
+custom Keras layers (each by its decorator, where it is defined), after which
+``keras.saving.load_model`` reads the package's saved models; ``replication.load_run(path)``
+loads a run for prediction in physical units (:mod:`replication.serving.predict`).
 """
 
-from replication.serving import registration as _registration
-
 __version__ = "0.1.0"
-
-_registration.install()
 
 
 def __getattr__(name):

@@ -148,13 +148,23 @@ class _Signals:
         return INTERRUPT_EXIT.get(self.received[0] if self.received else "SIGINT", 130)
 
 
-def _interrupted(signals: _Signals) -> int:
+def _interrupted(signals: _Signals, leave_now: bool = False) -> int:
+    """Report an interrupt; its exit code. With ``leave_now`` (``tmmoe`` itself, not a caller of :func:`main`)
+    and TensorFlow loaded, the process ends here: every output is already complete or removed, and
+    TensorFlow's teardown at interpreter exit would hold a stopped command for seconds."""
     print("interrupted; finished outputs are kept, rerun to resume", file=sys.stderr)
-    return signals.exit_code()
+    code = signals.exit_code()
+    if leave_now and "tensorflow" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``tmmoe ARGV`` (``None``: this process's own command line, :data:`sys.argv`); returns the exit code."""
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    own_command_line = argv is None
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -170,11 +180,11 @@ def main(argv: list[str] | None = None) -> int:
         try:
             rc, message = _dispatch(args)
         except KeyboardInterrupt:
-            return _interrupted(signals)
+            return _interrupted(signals, own_command_line)
         if signals.received:
             # the interrupt was caught inside a library and came back as an error (or as nothing):
             # it is still an interrupt, never blamed on the data, never a success
-            return _interrupted(signals)
+            return _interrupted(signals, own_command_line)
     if message:
         print(message, file=sys.stderr)
     return rc

@@ -43,7 +43,6 @@ def set_global_seed(seed: int | None = None, deterministic_ops: bool = True) -> 
     Returns the seed used.
     """
     seed = SEED if seed is None else int(seed)
-    os.environ["PYTHONHASHSEED"] = str(seed)
     random.seed(seed)
     np.random.seed(seed)
     try:
@@ -94,7 +93,6 @@ def _root() -> Path:
 
 
 ROOT: Path = _root()
-DATA_DIR: Path = Path(os.environ.get("DATA_DIR", ROOT / "data"))
-RESULTS_DIR: Path = Path(os.environ.get("RESULTS_DIR", ROOT / "results"))
-FIGURES_DIR: Path = Path(os.environ.get("FIGURES_DIR", ROOT / "figures"))
+"""The repository (or, installed, the current directory): the base of every profile's default directories
+(:func:`replication.profiles.default_dirs`)."""
 

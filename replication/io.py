@@ -272,34 +272,48 @@ def read_json(path: str | Path, rebuild: str) -> Any:
                          hint=f"delete it and rebuild it with {rebuild}") from None
 
 
-def load_keras(path: str | Path, rebuild: str):
-    """A saved Keras model, or :class:`InputError` naming the file and ``rebuild``.
+def check_keras_archive(path: str | Path, hint: str, missing: str = "saved model not found") -> None:
+    """``path`` is a complete ``.keras`` archive (a zip whose every member passes its CRC, with a
+    ``config.json``), else :class:`InputError` naming it, with ``hint``.
 
-    Keras reports a damaged ``.keras`` archive as "File not found"; this checks
-    the archive first and says what is wrong.
+    Keras reports a damaged archive as "File not found"; this says what is wrong.
     """
     import zipfile
 
     path = Path(path)
     if not path.is_file():
-        raise InputError("saved model not found", path=path, hint=f"write it with {rebuild}")
+        raise InputError(missing, path=path, hint=hint)
     try:
         with zipfile.ZipFile(path) as zf:
             bad = zf.testzip()
             names = set(zf.namelist())
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
-        raise InputError(f"is not a readable Keras model archive ({exc})", path=path,
-                         hint=f"delete it and rebuild it with {rebuild}") from None
+        raise InputError(f"is not a readable Keras model archive, the file is damaged or cut short ({exc})",
+                         path=path, hint=hint) from None
     if bad is not None or "config.json" not in names:
-        what = f"member {bad} is damaged" if bad is not None else "it has no config.json"
-        raise InputError(f"is not a complete Keras model archive ({what})", path=path,
-                         hint=f"delete it and rebuild it with {rebuild}")
+        what = f"member {bad} fails its checksum" if bad is not None else "it has no config.json"
+        raise InputError(f"is not a complete Keras model archive ({what})", path=path, hint=hint)
+
+
+def load_keras(path: str | Path, rebuild: str):
+    """A saved Keras model (:func:`check_keras_archive` first), or :class:`InputError` naming the file and
+    ``rebuild``. A model that Keras' safe mode refuses (a Python lambda inside, which could run code) is
+    refused as such."""
+    path = Path(path)
+    check_keras_archive(path, hint=f"delete it and rebuild it with {rebuild}",
+                        missing="saved model not found")
     import keras
 
     import replication.models  # noqa: F401  (registers the custom layers)
     try:
         return keras.saving.load_model(path)
     except Exception as exc:  # noqa: BLE001 - Keras raises many types for a bad file
+        if "safe_mode" in str(exc):
+            raise InputError("holds a Python lambda, which could run any code when loaded; Keras' safe mode "
+                             "refused to load it", path=path,
+                             hint=f"the package's runs never save one: rebuild it with {rebuild}; load it "
+                                  "yourself with keras.saving.load_model(path, safe_mode=False) only if you "
+                                  "trust whoever wrote it") from None
         reason = (str(exc).splitlines() or [type(exc).__name__])[0][:200]
         raise InputError(f"does not load as a Keras model ({type(exc).__name__}: {reason})", path=path,
                          hint=f"delete it and rebuild it with {rebuild}") from None

@@ -4,6 +4,7 @@
 # figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row, or
 # the HIGHD_/NGSIM_ row with SOURCE_FORMAT=highd|ngsim.
 # Every default is ?=, so DATA_DIR=..., RESULTS_DIR=... and FIGURES_DIR=... win.
+INPUT_LENGTHS := 3 6 9
 SURROGATE_DIRS_smoke := data/smoke results/smoke figures/smoke 6
 SURROGATE_DIRS_smoke-causal := data/smoke results/smoke-causal figures/smoke-causal 6
 SURROGATE_DIRS_fast := data results figures 60

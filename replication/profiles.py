@@ -18,13 +18,13 @@ evaluation are not shaped by the training stride.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
 import sys
 from pathlib import Path
 
 from replication import config, paper
+from replication.data import formats
 from replication.errors import InputError
 
 MODELS: tuple[str, ...] = ("tmmoe", "lstm")
@@ -79,25 +79,15 @@ class Profile:
         lstm_kwargs: extra keyword arguments for ``build_lstm``.
         threads: TensorFlow intra-/inter-op threads per run (fixed, so that a
             run's numbers do not depend on ``make -j``).
-        inputs: ``"paper"``: the paper's processing (centred smoothing,
-            ``samples_{D}s.npz``); ``"causal"``: the same windows, labels and
-            targets with inputs from the past only (``samples_{D}s_causal.npz``,
-            docs/deviations.md). Every profile has a ``<name>-causal`` twin.
-        log_sigma_scale: eq. 16's ``log sigma`` of each task is trained as
-            ``log_sigma_scale * theta`` (:mod:`replication.models.loss`): Adam
-            then moves it about ``log_sigma_scale`` times the learning rate per
-            update, so that the sigmas reach eq. 16's stationary point
-            (``sigma^2`` = the task's loss, twice it for the intention) within
-            a run of a few hundred updates. The paper states neither the
-            parameterisation nor the initialisation (docs/deviations.md); 1 is
-            the literal reading, under which the fast runs' sigmas only fall
-            from 1 to about 0.5.
-        sim_minutes: minutes of the SUMO surrogate that ``make data`` simulates
-            for this profile (the paper's FreewayB recording is an hour).
-        cells: the ``(D, split)`` pairs that are run; ``None`` runs every D of
-            ``durations`` on every split of ``splits``. Left out of
-            :meth:`as_dict` while ``None``, so that the result files of the
-            profiles without cells are what they were before it existed.
+        inputs: ``"paper"`` (the paper's centred smoothing, ``samples_{D}s.npz``) or ``"causal"``
+            (inputs from the past only, ``samples_{D}s_causal.npz``); every profile has a
+            ``<name>-causal`` twin (docs/deviations.md).
+        log_sigma_scale: eq. 16's ``log sigma`` is trained as ``log_sigma_scale * theta``, so that
+            the sigmas reach eq. 16's stationary point within a run (:mod:`replication.models.loss`;
+            1 is the literal reading; docs/deviations.md).
+        sim_minutes: minutes of the SUMO surrogate that ``make data`` simulates for this profile.
+        cells: the ``(D, split)`` pairs that are run; ``None``: every D of ``durations`` on every
+            split of ``splits`` (then left out of :meth:`as_dict`, as before the field existed).
     """
 
     name: str
@@ -114,7 +104,7 @@ class Profile:
     window_stride: int = 1
     max_samples: int | None = None
     splits: tuple[str, ...] = SPLITS
-    durations: tuple[int, ...] = (3, 6, 9)
+    durations: tuple[int, ...] = config.INPUT_LENGTHS_S
     table2_splits: tuple[str, ...] = SPLITS
     tmmoe_kwargs: tuple[tuple[str, object], ...] = ()
     lstm_kwargs: tuple[tuple[str, object], ...] = ()
@@ -282,64 +272,59 @@ PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
 PROFILES[CLAIMS_SMOKE.name + CAUSAL_SUFFIX] = dataclasses.replace(causal(CLAIMS_SMOKE), cells=((6, "vehicle"),))
 
 
-REAL_SOURCES: tuple[str, ...] = ("citysim", "highd", "ngsim")
+REAL_SOURCES: tuple[str, ...] = formats.FORMATS
 """Real datasets (``make ... CITYSIM_DIR=`` or ``SOURCE_DIR= SOURCE_FORMAT=``), each with directories of its own."""
 
 
-def default_dirs(name: str, citysim: bool = False, source: str = "citysim") -> dict[str, Path]:
+def default_dirs(profile: Profile, source: str | None = None) -> dict[str, Path]:
     """The default ``data``, ``results`` and ``figures`` directories of a profile,
     relative to the repository; the one place they are decided.
 
     The ``fast`` profile (the default of ``make table1``) writes to ``results/``
     and ``figures/``, every other profile to ``results/<name>/`` and
     ``figures/<name>/``; ``smoke`` simulates and processes its own short
-    surrogate in ``data/smoke/``. Real CitySim data (``make ... CITYSIM_DIR=``)
-    gets ``data/citysim/``, ``results/citysim[/<name>]/`` and
-    ``figures/citysim[/<name>]/``, never mixed with the surrogate's; highD and
-    NGSIM (``make ... SOURCE_DIR= SOURCE_FORMAT=highd|ngsim``, ``citysim=True,
-    source=...``) the same under their own name. The
+    surrogate in ``data/smoke/``. A real dataset (``source``: ``citysim``,
+    ``highd`` or ``ngsim``; ``make ... CITYSIM_DIR=`` or ``SOURCE_DIR=
+    SOURCE_FORMAT=``) gets ``data/<source>/``, ``results/<source>[/<name>]/``
+    and ``figures/<source>[/<name>]/``, never mixed with the surrogate's. The
     Makefile reads these from ``profiles.mk``, generated from this function
     (``python -m replication.profiles > replication/profiles.mk``,
     checked by the tests); the commands use them when no directory is given.
     """
-    get_profile(name)
-    sub = Path() if name == FAST.name else Path(name)
-    name = name.removesuffix(CAUSAL_SUFFIX)       # a causal twin reads its base profile's data
-    if citysim:
+    sub = Path() if profile.name == FAST.name else Path(profile.name)
+    base = profile.name.removesuffix(CAUSAL_SUFFIX)       # a causal twin reads its base profile's data
+    if source is not None:
         if source not in REAL_SOURCES:
             raise InputError(f"unknown data source '{source}'", column="SOURCE_FORMAT",
                              hint=f"use one of {', '.join(REAL_SOURCES)}")
         return {"data": Path("data") / source, "results": Path("results") / source / sub,
                 "figures": Path("figures") / source / sub}
-    return {"data": Path("data/smoke") if name in (SMOKE.name, CLAIMS_SMOKE.name) else Path("data"),
+    return {"data": Path("data/smoke") if base in (SMOKE.name, CLAIMS_SMOKE.name) else Path("data"),
             "results": Path("results") / sub, "figures": Path("figures") / sub}
 
 
-def default_dir(kind: str, name: str) -> Path:
-    """Directory ``kind`` (``data``, ``results``, ``figures``) of profile ``name``
+def default_dir(kind: str, profile: Profile) -> Path:
+    """Directory ``kind`` (``data``, ``results``, ``figures``) of ``profile``
     for a command run without that flag: the environment variable
     ``DATA_DIR``/``RESULTS_DIR``/``FIGURES_DIR`` if set, else
     :func:`default_dirs` under the repository (:data:`replication.config.ROOT`).
     """
     env = os.environ.get(f"{kind.upper()}_DIR")
-    return Path(env) if env else config.ROOT / default_dirs(name)[kind]
+    return Path(env) if env else config.ROOT / default_dirs(profile)[kind]
 
 
-def fill_default_dirs(args: argparse.Namespace, **kinds: str) -> argparse.Namespace:
-    """Set each ``args.<attr>`` left ``None`` to :func:`default_dir` of its kind for ``args.profile``.
-
-    ``fill_default_dirs(args, results_dir="results", data_dir="data")``.
-    """
-    for attr, kind in kinds.items():
-        if getattr(args, attr, None) is None:
-            setattr(args, attr, default_dir(kind, args.profile))
-    return args
+def _real_source_choice() -> str:
+    """make's choice of the real dataset's row by ``SOURCE_FORMAT`` (CitySim for ``auto``)."""
+    choice = formats.DEFAULT.upper()
+    for fmt in reversed([f for f in REAL_SOURCES if f != formats.DEFAULT]):
+        choice = f"$(if $(filter {fmt},$(SOURCE_FORMAT)),{fmt.upper()},{choice})"
+    return choice
 
 
 def make_fragment() -> str:
     """``profiles.mk``: the Makefile's per-profile defaults, from :func:`default_dirs`."""
-    def row(prefix: str, name: str, citysim: bool, source: str = "citysim") -> str:
-        d = default_dirs(name, citysim, source)
+    def row(prefix: str, name: str, source: str | None) -> str:
+        d = default_dirs(PROFILES[name], source)
         return f"{prefix}_{name} := {d['data'].as_posix()} {d['results'].as_posix()} " \
                f"{d['figures'].as_posix()} {PROFILES[name].sim_minutes}"
 
@@ -348,14 +333,16 @@ def make_fragment() -> str:
         "#   python -m replication.profiles > replication/profiles.mk",
         "# (tests/test_protocol.py checks that it is current). Per profile: data, results and",
         "# figures directory, surrogate minutes; for real data (CITYSIM_DIR set) the CITYSIM_ row, or",
-        "# the HIGHD_/NGSIM_ row with SOURCE_FORMAT=highd|ngsim.",
+        f"# the {'/'.join(f.upper() + '_' for f in REAL_SOURCES if f != formats.DEFAULT)} row with "
+        f"SOURCE_FORMAT={'|'.join(f for f in REAL_SOURCES if f != formats.DEFAULT)}.",
         "# Every default is ?=, so DATA_DIR=..., RESULTS_DIR=... and FIGURES_DIR=... win.",
-        *(row("SURROGATE_DIRS", name, False) for name in PROFILES),
-        *(row(f"{source.upper()}_DIRS", name, True, source) for source in REAL_SOURCES for name in PROFILES),
+        f"INPUT_LENGTHS := {' '.join(map(str, config.INPUT_LENGTHS_S))}",
+        *(row("SURROGATE_DIRS", name, None) for name in PROFILES),
+        *(row(f"{source.upper()}_DIRS", name, source) for source in REAL_SOURCES for name in PROFILES),
         f"ifeq ($(filter $(PROFILE),{' '.join(PROFILES)}),)",
         f"$(error unknown PROFILE '$(PROFILE)': use one of {', '.join(PROFILES)})",
         "endif",
-        "REAL_SOURCE := $(if $(filter highd,$(SOURCE_FORMAT)),HIGHD,$(if $(filter ngsim,$(SOURCE_FORMAT)),NGSIM,CITYSIM))",
+        f"REAL_SOURCE := {_real_source_choice()}",
         "PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))",
         "DATA_DIR    ?= $(word 1,$(PROFILE_DIRS))",
         "RESULTS_DIR ?= $(word 2,$(PROFILE_DIRS))",

@@ -85,6 +85,22 @@ def test_truncated_keras_file_names_the_file_and_the_command(tmp_path):
     assert "delete it and rebuild it with `make table1`" in text and "File not found" not in text
 
 
+def test_a_model_with_a_python_lambda_is_refused_as_one_that_could_run_code(tmp_path):
+    import keras
+
+    from replication import io
+    from replication.errors import InputError
+    model = keras.Sequential([keras.Input((3,)), keras.layers.Lambda(lambda x: x * 2)])
+    path = tmp_path / "lambda.keras"
+    model.save(path)
+    with pytest.raises(InputError) as info:
+        io.load_keras(path, rebuild="`make table1`")
+    text = info.value.format()
+    assert text.startswith(f"{path}: holds a Python lambda, which could run any code when loaded; Keras' safe "
+                           "mode refused to load it"), text
+    assert "rebuild it with `make table1`" in text and "safe_mode=False" in text
+    assert "\n" not in text.strip()
+
 # === round two: file-system failures ========================================================
 def _read_only_dir(tmp_path: Path):
     """A directory this process cannot write: chmod for a normal user, a read-only tmpfs for root."""

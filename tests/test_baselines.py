@@ -76,12 +76,12 @@ def test_baselines_command_writes_json_and_skips_when_done(tmp_path, capsys):
     assert baselines.command(args) == 0 and "done already" in capsys.readouterr().out
     out.unlink()
     # the library calls under the command: the same run, the same bytes
-    assert baselines.run_baselines("smoke", 6, "random", 1, out=out, data_dir=tmp_path) == 0
+    assert baselines.run_baselines(profiles.SMOKE, 6, "random", 1, out=out, data_dir=tmp_path) == 0
     assert out.read_bytes() == first
     out.unlink()
     spec = plan.RunSpec("baselines", 6, "random", 1)
-    assert experiments.run_experiment(spec, "smoke", results_dir=tmp_path, data_dir=tmp_path) == 0
+    assert experiments.run_experiment(spec, profiles.SMOKE, results_dir=tmp_path, data_dir=tmp_path) == 0
     assert out.read_bytes() == first
     with pytest.raises(InputError, match="fold 5 is not in 0..1"):
-        baselines.run_baselines("smoke", 6, "random", 5, out=tmp_path / "x.json", data_dir=tmp_path)
+        baselines.run_baselines(profiles.SMOKE, 6, "random", 5, out=tmp_path / "x.json", data_dir=tmp_path)
     assert profiles.SMOKE.folds == 2

@@ -252,16 +252,12 @@ def test_every_run_stored_in_the_repository_is_intact_and_planned():
 # --- make claims on the smoke profile ----------------------------------------------------------
 KILLER = """
 import os, signal, sys
-from replication.experiments import run
-make_log = run.make_protocol_log
-def killing_log(*args, **kwargs):
-    log = make_log(*args, **kwargs)
-    def on_train_batch_end(batch, logs=None):
-        if log.entries and batch == 0:
+from replication.experiments import protocol_log
+class Killing(protocol_log.ProtocolLog):
+    def on_train_batch_end(self, batch, logs=None):
+        if self.entries and batch == 0:       # epoch 0 is logged and backed up; epoch 1 is under way
             os.kill(os.getpid(), signal.SIGKILL)
-    log.on_train_batch_end = on_train_batch_end
-    return log
-run.make_protocol_log = killing_log
+protocol_log.ProtocolLog = Killing
 from replication import cli
 sys.exit(cli.main(sys.argv[1:]))
 """

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication.experiments import control, run
+from replication.experiments import control, stopping
 from replication import profiles
 from replication.plots import convergence
 
@@ -61,6 +61,6 @@ def test_control_report_names_the_best_epoch_and_per_task_losses(tmp_path):
 def test_epoch_line_names_the_run_and_its_best_epoch():
     entry = {"epoch": 4, "learning_rate": 0.00049, "val_intent_loss": 0.1, "val_lon_loss": 0.2,
              "val_lat_loss": 0.05}
-    line = run.epoch_line("tmmoe_3s_vehicle_f0", entry, {"epoch": 2}, 30, 12.34)
+    line = stopping.epoch_line("tmmoe_3s_vehicle_f0", entry, {"epoch": 2}, 30, 12.34)
     assert line == ("run tmmoe_3s_vehicle_f0: epoch 5/30, validation intent 0.1000 lon 0.2000 lat 0.0500 "
                     "(score 0.2500, best epoch 3), lr 0.00049, 12.3 s")

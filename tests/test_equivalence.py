@@ -53,14 +53,14 @@ def test_a_changed_result_a_changed_byte_and_a_missing_file_are_each_named(tmp_p
     named = " | ".join(diffs)
     assert "samples_6s.npz: array 'x' differs" in named
     assert "lstm_6s_random_f0.json: its fields differ (metrics)" in named
-    assert "table1.md: line 4 differs" in named and "diagnosis.csv: line 2 differs" in named
-    assert "diagnosis.md: line 5 differs" in named
+    assert "table1.md: line 4: " in named and "diagnosis.csv: row 2, column " in named
+    assert "diagnosis.md: line 5: " in named
     (b / "data" / "surrogate" / "freewayb_surrogate.csv").write_text("frameNum,carId\n0,2\n")
     (a / "data" / "figure.bin").write_bytes(b"\x00\x01")
     (b / "data" / "figure.bin").write_bytes(b"\x00\x02\x03")
     (b / "smoke" / "table1.md").unlink()
     _, diffs = equivalence.compare_trees(a, b)
-    assert "data/surrogate/freewayb_surrogate.csv: line 2 differs" in diffs
+    assert "data/surrogate/freewayb_surrogate.csv: row 2, column 'carId': '2' against '1'" in diffs, diffs
     assert f"smoke/table1.md: only in {a}" in diffs
     assert "data/figure.bin: 3 bytes differ from 2" in diffs
 

@@ -22,6 +22,7 @@ import pandas as pd
 import pytest
 
 from protocol_fixtures import make_data_dir
+from replication import profiles
 from replication.scheduling.plan import RunFiles
 from replication.serving import predict
 from replication.tools import check_install
@@ -112,8 +113,8 @@ def test_an_installed_package_keeps_its_data_and_results_in_the_current_director
     shutil.copytree(ROOT / "replication", site / "replication", ignore=shutil.ignore_patterns("__pycache__"))
     work = tmp_path / "work"
     work.mkdir()
-    code = ("from replication import config; "
-            "print(config.ROOT, config.DATA_DIR, config.RESULTS_DIR, config.FIGURES_DIR, sep='|')")
+    code = ("from replication import config, profiles as p; "
+            "print(config.ROOT, *(p.default_dir(k, p.FAST) for k in ('data', 'results', 'figures')), sep='|')")
     env = {k: v for k, v in os.environ.items() if k not in ("DATA_DIR", "RESULTS_DIR", "FIGURES_DIR")}
     env["PYTHONPATH"] = str(site)
     out = subprocess.run([sys.executable, "-c", code], cwd=work, capture_output=True, text=True, env=env,
@@ -164,13 +165,14 @@ def test_the_wheel_installs_and_predicts_in_a_fresh_venv(tmp_path):
     assert "eclipse-sumo" not in names  # an extra
     site = fresh(py, "-c", "import replication, pathlib; print(pathlib.Path(replication.__file__).parent)").strip()
     assert "site-packages" in site and not site.startswith(str(ROOT))
-    assert fresh(py, "-c", "from replication import config; print(config.DATA_DIR)").strip() == str(work / "data")
+    data_default = "from replication import profiles as p; print(p.default_dir('data', p.FAST))"
+    assert fresh(py, "-c", data_default).strip() == str(work / "data")
     assert fresh(tmmoe, "--version").startswith("tmmoe-replication ")
 
     # a smoke run trained by this checkout, predicted by the installed package
     data = make_data_dir(tmp_path / "data", durations=(3,), n_vehicles=24, windows=4)
     out = tmp_path / "runs" / "lstm_3s_random_f0.json"
-    assert run.run_model("smoke", "lstm", 3, "random", 0, out=out, data_dir=data) == 0
+    assert run.run_model(profiles.SMOKE, "lstm", 3, "random", 0, out=out, data_dir=data) == 0
     fresh(tmmoe, "predict", "--run", out, "--samples", data / "samples_3s.npz", "--out", work / "p.csv")
     frame = pd.read_csv(work / "p.csv")
     with np.load(RunFiles.of(out).predictions) as z:

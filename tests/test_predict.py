@@ -21,7 +21,7 @@ import replication
 from layer_testing import assert_round_trip, run_layer_test
 from protocol_fixtures import make_data_dir
 from replication.scheduling.plan import RunFiles
-from replication import cli, config
+from replication import cli, config, profiles
 from replication.serving import predict
 from replication.errors import InputError
 from replication.experiments.normalise import Standardiser
@@ -40,7 +40,7 @@ def trained(tmp_path_factory):
     base = tmp_path_factory.mktemp("predict")
     data = make_data_dir(base / "data", durations=(3,), n_vehicles=30, windows=4)
     out = base / "runs" / "tmmoe_3s_random_f0.json"
-    assert run.run_model("smoke", "tmmoe", 3, "random", 0, out=out, data_dir=data) == 0
+    assert run.run_model(profiles.SMOKE, "tmmoe", 3, "random", 0, out=out, data_dir=data) == 0
     with np.load(RunFiles.of(out).predictions) as z:
         saved = {k: z[k] for k in z.files}
     return {"result": out, "model": RunFiles.of(out).model, "samples": data / "samples_3s.npz",
@@ -134,13 +134,17 @@ def test_run_saves_the_scaled_model_and_it_predicts_the_saved_predictions(traine
 
 @pytest.mark.slow
 @pytest.mark.e2e
-def test_a_fresh_process_loads_the_model_after_import_replication(trained):
-    """Only ``import replication`` (no ``replication.models``) before Keras loads the file."""
+@pytest.mark.parametrize("keras_first", [False, True], ids=["replication-first", "keras-first"])
+def test_a_fresh_process_loads_the_model_after_import_replication_models(trained, keras_first):
+    """``import replication`` costs no TensorFlow; ``import replication.models`` registers the layers
+    (in either order with Keras), and the loaded model predicts what the run saved."""
     code = f"""
 import sys
 import numpy as np
+{"import keras" if keras_first else ""}
 import replication
-assert "replication.models" not in sys.modules and "tensorflow" not in sys.modules
+assert {keras_first} or ("replication.models" not in sys.modules and "tensorflow" not in sys.modules)
+import replication.models
 import keras
 model = keras.saving.load_model({str(trained['model'])!r})
 with np.load({str(trained['samples'])!r}) as z:
@@ -156,19 +160,6 @@ print(type(model).__name__, float(np.abs(out["lon"] - lon).max()), float(np.abs(
     name, lon_diff, prob_diff = proc.stdout.split()[-3:]
     assert name == "ScaledPredictor"
     assert float(lon_diff) < TOL and float(prob_diff) < TOL
-
-
-@pytest.mark.slow
-@pytest.mark.e2e
-def test_keras_imported_before_replication_also_finds_the_layers(trained):
-    code = f"""
-import tensorflow, keras
-import replication
-print(type(keras.saving.load_model({str(trained['model'])!r})).__name__)
-"""
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                          env={"TF_CPP_MIN_LOG_LEVEL": "3", "PATH": "/usr/bin:/bin"})
-    assert proc.returncode == 0 and proc.stdout.split()[-1] == "ScaledPredictor", proc.stderr[-3000:]
 
 
 # --------------------------------------------------------------- tmmoe predict

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -15,7 +14,7 @@ import pytest
 from protocol_fixtures import make_data_dir, make_samples
 from replication import config, profiles
 from replication.errors import InputError
-from replication.experiments import dataset, metrics, splits
+from replication.experiments import dataset, metrics, splits, stopping
 from replication.scheduling import plan
 from replication.scheduling.plan import RunFiles
 from replication.experiments.normalise import Standardiser
@@ -198,7 +197,7 @@ def _run(data_dir, out, model="lstm", split="vehicle", fold=0, drop=None) -> int
     """``tmmoe run`` of a smoke run at D = 3 s, as its library call."""
     from replication.experiments import run
 
-    return run.run_model("smoke", model, 3, split, fold, out=out, data_dir=data_dir, drop=drop)
+    return run.run_model(profiles.SMOKE, model, 3, split, fold, out=out, data_dir=data_dir, drop=drop)
 
 
 @pytest.fixture(scope="module")
@@ -244,20 +243,16 @@ def test_run_resumes_after_an_interruption(data_dir, tmp_path):
     code = f"""
 import sys, keras
 sys.path.insert(0, {str(ROOT / 'tests')!r})
-from replication.experiments import run
-orig = run.make_protocol_log
-def interrupting(*a, **k):
-    log = orig(*a, **k)
-    begin = log.on_epoch_begin
-    def on_epoch_begin(epoch, logs=None):
+from replication.experiments import protocol_log, run
+class Interrupting(protocol_log.ProtocolLog):
+    def on_epoch_begin(self, epoch, logs=None):
         if epoch == 1:  # epoch 0 is logged and backed up
             raise KeyboardInterrupt
-        begin(epoch, logs)
-    log.on_epoch_begin = on_epoch_begin
-    return log
-run.make_protocol_log = interrupting
+        super().on_epoch_begin(epoch, logs)
+protocol_log.ProtocolLog = Interrupting
 try:
-    run.run_model("smoke", "lstm", 3, "vehicle", 1, out={str(out)!r}, data_dir={str(data_dir)!r})
+    from replication import profiles
+    run.run_model(profiles.SMOKE, "lstm", 3, "vehicle", 1, out={str(out)!r}, data_dir={str(data_dir)!r})
 except KeyboardInterrupt:
     sys.exit(3)
 """
@@ -312,10 +307,9 @@ def test_make_reruns_only_missing_runs(tmp_path):
 
 
 def test_early_stopping_watches_the_task_losses_not_eq16():
-    from replication.experiments import run
 
-    assert run.stopping_score({"val_intent_loss": 0.5, "val_lon_loss": 0.25, "val_lat_loss": 0.25, "val_loss": -3}) == 0.5
-    assert run.stopping_score({"val_loss": 1.0}) is None
+    assert stopping.stopping_score({"val_intent_loss": 0.5, "val_lon_loss": 0.25, "val_lat_loss": 0.25, "val_loss": -3}) == 0.5
+    assert stopping.stopping_score({"val_loss": 1.0}) is None
 
 
 def test_profiles_own_their_directories_and_the_make_fragment_is_current():
@@ -324,14 +318,14 @@ def test_profiles_own_their_directories_and_the_make_fragment_is_current():
     committed = (config.ROOT / "replication" / "profiles.mk").read_text()
     assert committed == profiles.make_fragment(), \
         "run: python -m replication.profiles > replication/profiles.mk"
-    assert profiles.default_dirs("fast") == {"data": Path("data"), "results": Path("results"),
-                                             "figures": Path("figures")}
-    assert profiles.default_dirs("smoke")["data"] == Path("data/smoke")
-    assert profiles.default_dirs("paper", citysim=True)["results"] == Path("results/citysim/paper")
-    ns = argparse.Namespace(profile="control", results_dir=None, data_dir="mine")
-    profiles.fill_default_dirs(ns, results_dir="results", data_dir="data")
-    assert ns.data_dir == "mine"
-    assert ns.results_dir in (config.ROOT / "results" / "control", Path(os.environ.get("RESULTS_DIR", "-")))
+    assert profiles.default_dirs(profiles.FAST) == {"data": Path("data"), "results": Path("results"),
+                                                    "figures": Path("figures")}
+    assert profiles.default_dirs(profiles.SMOKE)["data"] == Path("data/smoke")
+    assert profiles.default_dirs(profiles.causal(profiles.SMOKE))["data"] == Path("data/smoke")
+    assert profiles.default_dirs(profiles.PAPER, source="citysim")["results"] == Path("results/citysim/paper")
+    assert profiles.default_dirs(profiles.PAPER, source="highd")["data"] == Path("data/highd")
+    assert profiles.default_dir("results", profiles.CONTROL) in (config.ROOT / "results" / "control",
+                                                                 Path(os.environ.get("RESULTS_DIR", "-")))
 
 
 @pytest.mark.e2e

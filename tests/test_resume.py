@@ -25,17 +25,13 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 NAME = "tmmoe_6s_vehicle_f0"
 KILLER = """
 import os, signal, sys
-from replication.experiments import run
-make_log = run.make_protocol_log
-def killing_log(*args, **kwargs):
-    log = make_log(*args, **kwargs)
-    def on_train_batch_end(batch, logs=None):
-        if log.entries and batch == 0:        # epoch 0 is logged and backed up; epoch 1 is under way
+from replication.experiments import protocol_log
+class Killing(protocol_log.ProtocolLog):
+    def on_train_batch_end(self, batch, logs=None):
+        if self.entries and batch == 0:       # epoch 0 is logged and backed up; epoch 1 is under way
             open(sys.argv[1], "w").close()
             os.kill(os.getpid(), signal.SIGKILL)
-    log.on_train_batch_end = on_train_batch_end
-    return log
-run.make_protocol_log = killing_log
+protocol_log.ProtocolLog = Killing
 from replication import cli
 sys.exit(cli.main(sys.argv[2:]))
 """
@@ -66,3 +62,26 @@ def test_killed_run_resumes_from_its_checkpoint_and_matches_an_uninterrupted_run
     assert out.read_bytes() == reference.read_bytes()
     assert out.with_name(f"{NAME}.history.json").read_bytes() == \
         reference.with_name(f"{NAME}.history.json").read_bytes()
+
+
+@pytest.mark.parametrize("tensorflow_loaded", [True, False])
+def test_tmmoe_itself_leaves_at_once_on_an_interrupt_once_tensorflow_is_loaded(tensorflow_loaded):
+    """``tmmoe`` (``main()`` reading ``sys.argv``) skips the interpreter's teardown after an interrupt when
+    TensorFlow is loaded (its teardown holds a stopped run for seconds); the message still comes out.
+    ``main(argv)`` called by a program (the other tests) always returns."""
+    code = f"""
+import atexit, os, signal, sys, types
+from replication import cli
+if {tensorflow_loaded}:
+    sys.modules.setdefault("tensorflow", types.ModuleType("tensorflow"))
+atexit.register(lambda: print("teardown ran", flush=True))
+old = cli.COMMANDS["convert-lanes"]
+cli.COMMANDS["convert-lanes"] = cli.Command(old.configure, lambda args: os.kill(os.getpid(), signal.SIGTERM),
+                                            old.help)
+sys.argv = ["tmmoe", "convert-lanes", "in.npy", "out.csv", "--units", "ft"]
+sys.exit(cli.main())
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 143, proc.stderr[-2000:]
+    assert "interrupted; finished outputs are kept, rerun to resume" in proc.stderr
+    assert ("teardown ran" in proc.stdout) is not tensorflow_loaded

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -111,7 +112,7 @@ def test_table1_markdown_claims_horizons_anticipation_and_command(results, capsy
     assert "Recall 1 s" in (results / "anticipation.md").read_text()
     csv = (results / "table1.csv").read_bytes()
     # the library call under the command: the same tables
-    assert tables.make_table("table1", "smoke", results_dir=results, data_dir=results / "data", quiet=True) == 0
+    assert tables.make_table("table1", P, results_dir=results, data_dir=results / "data", quiet=True) == 0
     assert (results / "table1.csv").read_bytes() == csv and (results / "table1.md").read_text() == md
     assert (results / "table1.timings.csv").exists()
 
@@ -187,7 +188,7 @@ def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(re
     assert t3["mean"] == pytest.approx(2.0) and pd.isna(t3["best_baseline"])
     assert _get(f, split="random", model="ridge", duration_s=3, task="lon", metric="rmse")["missing"]
 
-    assert tables.make_table("table1", "smoke", results_dir=results, allow_missing=True) == 0
+    assert tables.make_table("table1", P, results_dir=results, allow_missing=True) == 0
     out = capsys.readouterr().out
     assert out.startswith("PARTIAL: 2 of 36 runs are missing")
     assert "| missing | missing | missing |" in out
@@ -203,10 +204,29 @@ def test_allow_missing_prints_the_partial_table_with_the_missing_cells_marked(re
     assert _get(t2, split="random", removed="conflict", task="intent", metric="acc")["missing"]
     c = _get(t2, split="random", removed="coupling", task="intent", metric="acc")
     assert not c["missing"] and c["removing"] == "worse"
-    assert tables.make_table("table2", "smoke", results_dir=results, allow_missing=True) == 0
+    assert tables.make_table("table2", P, results_dir=results, allow_missing=True) == 0
     out = capsys.readouterr().out
     assert "| Conflict indicator | Inte | missing | -- | -- |" in out and "conflict indicator: missing" in out
 
     # without --allow-missing the error stays
     with pytest.raises(InputError, match="1 of 12 run files are missing"):
-        tables.make_table("table2", "smoke", results_dir=results)
+        tables.make_table("table2", P, results_dir=results)
+
+
+def test_each_runs_files_are_checked_once_for_all_the_tables(results, monkeypatch):
+    """read_runs checks a run's predictions and history; the predictions are then read without a second check."""
+    from collections import Counter
+
+    from replication.scheduling import verify
+
+    calls, check = Counter(), verify.verify_run
+
+    def counting(path, *args, **kwargs):
+        if not kwargs.get("model", True):
+            calls[Path(path).name] += 1
+        return check(path, *args, **kwargs)
+
+    monkeypatch.setattr(verify, "verify_run", counting)
+    assert tables.make_table("table1", P, results_dir=results, data_dir=results / "data", quiet=True) == 0
+    assert len(calls) == len(plan.table1_runs(P)) + len(plan.baseline_runs(P))
+    assert set(calls.values()) == {1}, calls

@@ -45,6 +45,7 @@ from replication.data.plausibility import (PIXEL_COLUMNS, Plausibility, check_pl
 from replication.errors import InputError
 from replication.io import atomic_path
 
+NAME = "citysim"
 READER_VERSION = 2
 LANE_FILE = "lane_markings.csv"
 
@@ -409,29 +410,39 @@ def read_validated(paths: str | Path | Iterable[str | Path], cache_dir: str | Pa
 
 def read_trajectories(paths: str | Path | Iterable[str | Path], cache_dir: str | Path | None = None,
                       plausibility: Plausibility | None = None) -> pd.DataFrame:
-    """Read, validate and convert CitySim trajectory CSVs.
+    """Read, validate and convert CitySim trajectory CSVs (each file's stem is its ``recording``).
 
-    Args:
-        paths: one CSV or several; each file's stem is its ``recording``.
-        cache_dir: if given, a validated copy of each file is kept there as
-            ``<stem>-<hash>.npz`` and reused while the CSV's size,
-            modification time and header are unchanged; a cache that does not
-            load is rebuilt (one notice on stderr). The cache is written only
-            once every file has passed validation.
-        plausibility: the extent and the mode of the plausibility checks
-            (module docstring); ``None`` (default): format checks only, as
-            for files that `tmmoe data` has already accepted (possibly by
-            dropping vehicles).
-
-    Returns:
-        DataFrame with :data:`OUTPUT_COLUMNS` (docs/design.md, "Reader
-        output"): ``x, y, head_*, tail_*, bb*`` in image metres (y down),
-        ``t = frame / 30`` s, ``speed`` m/s, ``heading``/``course`` degrees,
-        ``lat``/``lon`` degrees; sorted by ``recording, car_id, frame``.
-
-    Raises:
-        InputError: naming file, line and column of the first problem.
+    ``cache_dir``: a validated copy of each file is kept there as ``<stem>-<hash>.npz``, reused while
+    the CSV's size, modification time and header are unchanged, written once every file has passed.
+    ``plausibility``: the extent and mode of the plausibility checks; ``None``: format checks only.
+    Returns :data:`OUTPUT_COLUMNS` (docs/design.md, "Reader output"), sorted by ``recording, car_id,
+    frame``; :class:`InputError` names file, line and column of the first problem.
     """
     reading = read_validated(paths, cache_dir, plausibility)
     reading.save_cache()
     return reading.tracks
+
+
+# --- the reader protocol (replication.data.formats) ---------------------------------------------
+def detect(source: Path) -> bool:
+    """A CitySim folder: trajectory CSVs beside ``lane_markings.csv``."""
+    return (Path(source) / LANE_FILE).is_file()
+
+
+def read(source: str | Path, *, implausible: str = "error", cache_dir: str | Path | None = None,
+         location: str | None = None):
+    """The folder's trajectories and lane markings in the chain's interface (``location``: unused)."""
+    from replication.data import lane_markings
+    from replication.data.sources import Source
+
+    source = Path(source)
+    markings_path = source / LANE_FILE
+    if not markings_path.is_file():
+        raise InputError(f"{LANE_FILE} is missing", path=source,
+                         hint="put the site's lane markings (lineId,x_ft,y_ft) beside the trajectory files")
+    paths = find_trajectory_files(source)
+    markings = lane_markings.read_lane_markings(markings_path)
+    plaus = Plausibility(extent=markings_extent(markings), mode=implausible)
+    reading = read_validated(paths, cache_dir=cache_dir, plausibility=plaus)
+    return Source(reading.tracks, markings, str(markings_path), NAME, dropped=plaus.dropped,
+                  report={"format": NAME, "files": len(paths)}, save_cache=reading.save_cache)

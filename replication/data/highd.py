@@ -32,6 +32,7 @@ import pandas as pd
 from replication.data import sources
 from replication.errors import InputError
 
+NAME = "highd"
 TRACK_NUMERIC = ("frame", "id", "x", "y", "width", "height", "xVelocity", "yVelocity", "laneId")
 META_NUMERIC = ("id", "width", "height", "drivingDirection")
 RECORDING_NUMERIC = ("frameRate", "locationId")
@@ -71,15 +72,22 @@ def _markings(path: Path, meta: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-def read(source: str | Path, implausible: str = "error") -> sources.Source:
-    """Every recording of ``source`` in the chain's interface (module docstring)."""
+def detect(source: Path) -> bool:
+    """A highD folder: ``*_tracks.csv`` with ``*_recordingMeta.csv``."""
+    return any(Path(source).glob("*_tracks.csv")) and any(Path(source).glob("*_recordingMeta.csv"))
+
+
+def read(source: str | Path, *, implausible: str = "error", cache_dir: str | Path | None = None,
+         location: str | None = None) -> sources.Source:
+    """Every recording of ``source`` in the chain's interface (module docstring; ``cache_dir``, ``location``:
+    unused)."""
     source = Path(source)
     frames, lines, report = [], None, {"format": "highd", "recordings": []}
     extent = [np.inf, -np.inf]
     first_path = None
     for rid in recordings(source):
         rec_path = source / f"{rid}_recordingMeta.csv"
-        meta_rec = sources.read_table(rec_path, RECORDING_NUMERIC, RECORDING_TEXT, "highD recordingMeta", HINT)
+        meta_rec = sources.read_table(rec_path, RECORDING_NUMERIC, RECORDING_TEXT, "highD recordingMeta file", HINT)
         if len(meta_rec) != 1:
             raise InputError(f"{len(meta_rec)} rows: a recordingMeta file holds one", path=rec_path, hint=HINT)
         rate = float(meta_rec["frameRate"].iloc[0])
@@ -97,7 +105,7 @@ def read(source: str | Path, implausible: str = "error") -> sources.Source:
                                      hint="put the recordings of one location with one camera position in a "
                                           "folder of their own (the chain processes one road)")
         meta_path = source / f"{rid}_tracksMeta.csv"
-        meta = sources.read_table(meta_path, META_NUMERIC, (), "highD tracksMeta", HINT)
+        meta = sources.read_table(meta_path, META_NUMERIC, (), "highD tracksMeta file", HINT)
         bad = ~np.isin(meta["drivingDirection"], (1, 2))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
@@ -105,7 +113,7 @@ def read(source: str | Path, implausible: str = "error") -> sources.Source:
                              "nor 2 (lower lanes)", path=meta_path, row=int(meta["_line"].iloc[i]),
                              column="drivingDirection", hint=HINT)
         tracks_path = source / f"{rid}_tracks.csv"
-        tr = sources.read_table(tracks_path, TRACK_NUMERIC, (), "highD tracks", HINT)
+        tr = sources.read_table(tracks_path, TRACK_NUMERIC, (), "highD tracks file", HINT)
         small = ~((tr["width"] > 0) & (tr["height"] > 0))
         if small.any():
             i = int(np.flatnonzero(small)[0])

@@ -39,6 +39,7 @@ from replication import config
 from replication.data import sources
 from replication.errors import InputError
 
+NAME = "ngsim"
 NUMERIC = ("Vehicle_ID", "Frame_ID", "Local_X", "Local_Y", "v_Length", "v_Width", "v_Vel", "Lane_ID")
 FRAME_S = 0.1
 MAINLINE_LANES = {"us-101": 5, "i-80": 6}
@@ -46,13 +47,22 @@ MAINLINE_LANES = {"us-101": 5, "i-80": 6}
 HINT = "give the NGSIM trajectories CSV as published (Vehicle_ID, Frame_ID, Local_X, Local_Y, v_Length, ...)"
 
 
-def _files(source: Path) -> list[Path]:
-    files = []
-    for p in sorted(Path(source).glob("*.csv")):
-        with open(p, encoding="utf-8", errors="replace") as f:
+def _is_trajectories(path: Path) -> bool:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
             head = f.readline()
-        if "Vehicle_ID" in head and "Local_Y" in head:
-            files.append(p)
+    except OSError:
+        return False
+    return "Vehicle_ID" in head and "Local_Y" in head
+
+
+def detect(source: Path) -> bool:
+    """An NGSIM folder: a CSV whose header holds ``Vehicle_ID`` and ``Local_Y``."""
+    return any(_is_trajectories(p) for p in sorted(Path(source).glob("*.csv")))
+
+
+def _files(source: Path) -> list[Path]:
+    files = [p for p in sorted(Path(source).glob("*.csv")) if _is_trajectories(p)]
     if not files:
         raise InputError("holds no NGSIM trajectories CSV (a header with Vehicle_ID, Local_X, Local_Y)",
                          path=source, hint=HINT)
@@ -67,7 +77,8 @@ def _spelling(path: Path) -> dict[str, str]:
     return {n: by_lower.get(n.lower(), n) for n in NUMERIC + ("Location",) if n != "Location" or n.lower() in by_lower}
 
 
-def read(source: str | Path, implausible: str = "error", location: str | None = None) -> sources.Source:
+def read(source: str | Path, *, implausible: str = "error", cache_dir: str | Path | None = None,
+         location: str | None = None) -> sources.Source:
     """The NGSIM trajectories of ``source`` (one location) in the chain's interface (module docstring)."""
     source = Path(source)
     frames, medians, report = [], {}, {"format": "ngsim", "files": [], "duplicate_rows": 0}
@@ -76,7 +87,7 @@ def read(source: str | Path, implausible: str = "error", location: str | None = 
     for path in _files(source):
         spelling = _spelling(path)
         raw = sources.read_table(path, tuple(spelling[n] for n in NUMERIC),
-                                 (spelling["Location"],) if "Location" in spelling else (), "NGSIM trajectories", HINT)
+                                 (spelling["Location"],) if "Location" in spelling else (), "NGSIM trajectories file", HINT)
         raw = raw.rename(columns={actual: name for name, actual in spelling.items()})
         if "Location" in raw.columns:
             found = sorted(set(raw["Location"].str.lower()))

@@ -7,7 +7,7 @@ faster than :data:`V_MAX_MS`, a plausible ``speed`` column, and one consistent
 scale across the pixel, feet, lat/lon and ``speed`` columns. What fails is an
 error naming the row, or (``Plausibility(mode="drop")``) the whole vehicle is
 dropped and listed (docs/reliability.md). The readers of the other formats
-share :data:`V_MAX_MS` (:func:`replication.data.sources.implausible_vehicles`).
+share its jump check, :func:`too_fast` (:func:`replication.data.sources.implausible_vehicles`).
 """
 
 from __future__ import annotations
@@ -74,6 +74,13 @@ class Plausibility:
     dropped: list = field(default_factory=list)
 
 
+def too_fast(dx: np.ndarray, dy: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The centre's jump (m) between two frames of one car, ``dt`` s apart, and whether it is faster than
+    :data:`V_MAX_MS` (a NaN counts as too fast): the one jump check of every reader."""
+    jump = np.hypot(dx, dy)
+    return jump, ~(jump <= V_MAX_MS * dt)
+
+
 def markings_extent(markings: pd.DataFrame) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)`` of lane markings (``x``, ``y`` in metres)."""
     x, y = markings["x"].to_numpy(float), markings["y"].to_numpy(float)
@@ -127,8 +134,7 @@ def _problems(data: dict[str, np.ndarray], extent) -> list[tuple[np.ndarray, str
     same = car[order][1:] == car[order][:-1]
     a, b = order[:-1][same], order[1:][same]
     dt = (frame[b] - frame[a]) / float(config.FPS)
-    jump = np.hypot(data["x"][b] - data["x"][a], data["y"][b] - data["y"][a])
-    bad_pair = ~(jump <= V_MAX_MS * dt)
+    jump, bad_pair = too_fast(data["x"][b] - data["x"][a], data["y"][b] - data["y"][a], dt)
     bad = np.zeros(n, bool)
     bad[b[bad_pair]] = True
     prev = np.full(n, -1, np.int64)

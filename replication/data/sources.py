@@ -152,13 +152,13 @@ def finish(frames: list[pd.DataFrame], path: Path) -> pd.DataFrame:
 def implausible_vehicles(tracks: pd.DataFrame) -> dict[tuple[str, int], str]:
     """Vehicles whose centre moves faster than the CitySim reader's limit between two frames:
     ``(recording, car_id) -> reason``."""
-    from replication.data.plausibility import V_MAX_MS
+    from replication.data.plausibility import V_MAX_MS, too_fast
 
     rec, car = tracks["recording"].to_numpy(), tracks["car_id"].to_numpy()
     same = (rec[1:] == rec[:-1]) & (car[1:] == car[:-1])
     dt = np.diff(tracks["t"].to_numpy(float))
-    jump = np.hypot(np.diff(tracks["x"].to_numpy(float)), np.diff(tracks["y"].to_numpy(float)))
-    bad = same & (jump > V_MAX_MS * np.maximum(dt, 1e-9))
+    jump, fast = too_fast(np.diff(tracks["x"].to_numpy(float)), np.diff(tracks["y"].to_numpy(float)), dt)
+    bad = same & fast
     out = {}
     for i in np.flatnonzero(bad):
         key = (str(rec[i + 1]), int(car[i + 1]))

@@ -19,10 +19,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from replication import profiles
+from replication.profiles import Profile
 from replication.scheduling import plan
 
 
-def run_experiment(spec: plan.RunSpec, profile: str, *, results_dir: str | Path | None = None,
+def run_experiment(spec: plan.RunSpec, profile: Profile, *, results_dir: str | Path | None = None,
                    data_dir: str | Path | None = None, if_locked: str = "wait") -> int:
     """One run of ``profile`` in this process, as ``tmmoe run`` / ``tmmoe baselines`` makes it
     (:func:`replication.experiments.run.run_model`, :func:`replication.experiments.baselines.run_baselines`):
@@ -31,10 +32,10 @@ def run_experiment(spec: plan.RunSpec, profile: str, *, results_dir: str | Path 
 
     Args:
         spec: the run (:func:`replication.scheduling.plan.table1_runs` and its kin list a profile's).
-        profile: the profile's name. results_dir, data_dir: ``None``: the profile's folders.
+        profile: the protocol. results_dir, data_dir: ``None``: the profile's folders.
         if_locked: ``wait`` for another process that holds the run, or ``skip`` it.
 
-    Example (a notebook): ``run_experiment(plan.table1_runs(profiles.SMOKE)[0], "smoke")``.
+    Example (a notebook): ``run_experiment(plan.table1_runs(profiles.SMOKE)[0], profiles.SMOKE)``.
     """
     results_dir = profiles.default_dir("results", profile) if results_dir is None else results_dir
     out = spec.path(results_dir)

@@ -51,6 +51,7 @@ import numpy as np
 
 from replication import config, datafiles, io, profiles, versions
 from replication.errors import InputError
+from replication.profiles import Profile
 from replication.experiments import dataset, metrics
 from replication.scheduling import lock, status, verify
 from replication.experiments.normalise import Standardiser
@@ -211,35 +212,37 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     lock.add_argument(parser)
 
 
-def run_baselines(profile: str, duration: int, split: str, fold: int, *, out: str | Path,
+def run_baselines(profile: Profile, duration: int, split: str, fold: int, *, out: str | Path,
                   data_dir: str | Path | None = None, if_locked: str = "wait") -> int:
     """``tmmoe baselines`` as a call: evaluate and write every baseline of one (D, split, fold) unless it is
-    done, under the run's lock, then one progress line; returns the command's exit code.
+    done, under the run's lock; returns the command's exit code.
 
     Args:
-        profile: the profile's name. duration: D in s. split: ``random`` or ``vehicle``. fold: the fold.
+        profile: the protocol. duration: D in s. split: ``random`` or ``vehicle``. fold: the fold.
         out: the result file ``baselines_{D}s_{split}_f{K}.json``. data_dir: the samples' folder
         (``None``: the profile's). if_locked: ``wait`` for another holder of the run, or ``skip`` it.
     """
-    profiles.get_profile(profile)
     data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
-    return status.run_unless_done_and_report(
-        profile, out, "baselines", lambda: evaluate_and_write(profile, duration, split, fold, out=out, data_dir=data_dir),
-        if_locked=if_locked)
+    outcome = lock.run_unless_done(out, "baselines", lambda: evaluate_and_write(profile, duration, split, fold, out=out,
+                                                                                data_dir=data_dir),
+                                   wait=if_locked == "wait")
+    return lock.exit_code(outcome, if_locked)
 
 
 def command(args: argparse.Namespace) -> int:
     """``tmmoe baselines``: the parsed arguments handed to :func:`run_baselines`."""
-    return run_baselines(args.profile, args.duration, args.split, args.fold, out=args.out, data_dir=args.data_dir,
+    profile = profiles.get_profile(args.profile)
+    code = run_baselines(profile, args.duration, args.split, args.fold, out=args.out, data_dir=args.data_dir,
                          if_locked=args.if_locked)
+    status.report(profile, args.out)
+    return code
 
 
-def evaluate_and_write(profile: str, duration: int, split: str, fold: int, *, out: str | Path,
+def evaluate_and_write(profile: Profile, duration: int, split: str, fold: int, *, out: str | Path,
                        data_dir: str | Path) -> dict:
     """Every baseline's predictions and metrics on the run's test part, written as the run's files; returns
     the result."""
     start = time.perf_counter()
-    profile = profiles.get_profile(profile)
     out = Path(out)
     samples, part = dataset.prepare(data_dir, duration, profile, split, fold)
     test, val = samples.take(part.test), samples.take(part.val)

@@ -119,8 +119,9 @@ def collect(entries: list[tuple[profiles.Profile, Path]]) -> tuple[pd.DataFrame,
             for model in prof.models:
                 specs = [plan.RunSpec("model", d, split, k, model=model) for k in prof.fold_ids]
                 present = [s for s in specs if s.path(results_dir).is_file()]
-                runs.update({f"{prof.name}/{k}": v for k, v in
-                             read_runs(present, Path(results_dir), prof).items()})
+                read = read_runs(present, Path(results_dir), prof)
+                preds[prof.name].verified.update(read)
+                runs.update({f"{prof.name}/{k}": v for k, v in read.items()})
                 done[(key, model)] = (present, len(specs))
     cell_rows = []
     for key, (prof, d, split) in cells.items():
@@ -223,14 +224,14 @@ def timing_frame(entries: list[tuple[profiles.Profile, Path]]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["cell", "run", "kind", "fold", "wall_s"])
 
 
-def make_claims(profile: str = "claims", results_dir: str | Path | None = None,
+def make_claims(profile: profiles.Profile = profiles.CLAIMS, results_dir: str | Path | None = None,
                 causal_results_dir: str | Path | None = None, quiet: bool = False) -> int:
     """``results_dir/claims.{csv,md}`` (and ``claims_cells.csv``) from the runs of ``profile`` and its
     causal twin that are done."""
-    base = profiles.get_profile(profile)
-    twin = profiles.get_profile(profile + profiles.CAUSAL_SUFFIX)
-    results_dir = Path(results_dir or profiles.default_dir("results", base.name))
-    causal_results_dir = Path(causal_results_dir or profiles.default_dir("results", twin.name))
+    base = profile
+    twin = profiles.get_profile(profile.name + profiles.CAUSAL_SUFFIX)
+    results_dir = Path(results_dir or profiles.default_dir("results", base))
+    causal_results_dir = Path(causal_results_dir or profiles.default_dir("results", twin))
     entries = [(base, results_dir), (twin, causal_results_dir)]
     cells, claims, runs = collect(entries)
     provenance = provenance_note(runs, versions.environment())   # names the rendering commit with no run done too
@@ -254,4 +255,4 @@ def command(args: argparse.Namespace) -> int:
     if args.profile.endswith(profiles.CAUSAL_SUFFIX):
         raise InputError(f"name the base profile, not its causal twin '{args.profile}'", column="--profile",
                          hint="use claims or claims-smoke; the causal twin's runs are read beside it")
-    return make_claims(args.profile, args.results_dir, args.causal_results_dir, args.quiet)
+    return make_claims(profiles.get_profile(args.profile), args.results_dir, args.causal_results_dir, args.quiet)

@@ -73,21 +73,34 @@ def read_runs(specs: list[plan.RunSpec], results_dir: Path, profile: profiles.Pr
 
 # --- test-set predictions, per task ---------------------------------------------
 class RunPredictions:
-    """The test-set predictions of the runs of a table, each file read once.
+    """The result files and test-set predictions of the runs of the tables, each file read and checked once.
 
-    ``task(spec, task, model)`` gives a :class:`bootstrap.Predictions` of one
-    run's task (``intent``, ``lon``, ``lat``); ``model`` names the baseline
-    inside a baselines run.
+    ``runs(specs, profile)`` gives the results (:func:`read_runs`); ``task(spec, task, model)`` a
+    :class:`bootstrap.Predictions` of one run's task (``intent``, ``lon``, ``lat``); ``model`` names the
+    baseline inside a baselines run. ``verified``: the runs whose files are checked already.
     """
 
-    def __init__(self, results_dir: Path):
+    def __init__(self, results_dir: Path, verified=()):
         self.results_dir = Path(results_dir)
+        self.verified = set(verified)
         self._files: dict[str, dict[str, np.ndarray]] = {}
+        self._results: dict[str, dict] = {}
+
+    def runs(self, specs: list[plan.RunSpec], profile: profiles.Profile, allow_missing: bool = False) -> dict[str, dict]:
+        """:func:`read_runs` of ``specs``, each run read and checked once for all callers."""
+        todo = [s for s in specs if s.name not in self._results]
+        if todo:
+            read = read_runs(todo, self.results_dir, profile, allow_missing)
+            self._results.update(read)
+            self.verified.update(read)
+        return {s.name: self._results[s.name] for s in specs if s.name in self._results}
 
     def arrays(self, spec: plan.RunSpec) -> dict[str, np.ndarray]:
-        """Every array of the run's ``X.predictions.npz`` (checked against its digest, read once)."""
+        """Every array of the run's ``X.predictions.npz`` (checked against its digest once, read once)."""
         if spec.name not in self._files:
-            verify.verify_run(spec.path(self.results_dir), model=False)
+            if spec.name not in self.verified:
+                verify.verify_run(spec.path(self.results_dir), model=False)
+                self.verified.add(spec.name)
             self._files[spec.name] = io.load_npz(
                 spec.files(self.results_dir).predictions,
                 rebuild=f"`make table1` after deleting {spec.path(self.results_dir).name}")
@@ -183,10 +196,10 @@ def table1_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bo
     ``missing`` column is set for it (``tmmoe table1 --allow-missing``).
     ``preds``: the predictions already read for the other tables (read here if ``None``).
     """
-    runs = read_runs(plan.table1_runs(profile), results_dir, profile, allow_missing)
-    base = read_runs(plan.baseline_runs(profile), results_dir, profile, allow_missing)
-    absent = set()
     preds = RunPredictions(results_dir) if preds is None else preds
+    runs = preds.runs(plan.table1_runs(profile), profile, allow_missing)
+    base = preds.runs(plan.baseline_runs(profile), profile, allow_missing)
+    absent = set()
     rows = []
     for split in profile.splits:
         for d in profile.durations:
@@ -269,15 +282,16 @@ def claims_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bo
                                        "vehicles", "verdict"])
 
 
-def table2_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bool = False) -> pd.DataFrame:
+def table2_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bool = False,
+                 preds: "RunPredictions | None" = None) -> pd.DataFrame:
     """Long-form Table 2: one row per (split, removed group, task, metric).
 
     ``removing`` is the paired-bootstrap verdict of the reduced model against
     the full TMMOE on the same test vehicles: ``worse`` means removing the
     group hurts, as the paper claims.
     """
-    runs = read_runs(plan.table2_runs(profile), results_dir, profile, allow_missing)
-    preds = RunPredictions(results_dir)
+    preds = RunPredictions(results_dir) if preds is None else preds
+    runs = preds.runs(plan.table2_runs(profile), profile, allow_missing)
     d = plan.TABLE2_DURATION
     absent = set()
     rows = []

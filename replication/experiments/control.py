@@ -21,7 +21,7 @@ import numpy as np
 
 from replication import io, profiles
 from replication.errors import InputError
-from replication.experiments import run
+from replication.experiments import stopping
 from replication.scheduling import plan
 from replication.experiments.collect import read_runs
 from replication.experiments.provenance import provenance_note
@@ -45,8 +45,8 @@ def _losses(history: dict, prefix: str) -> dict[str, np.ndarray]:
 
 def _score(losses: dict[str, np.ndarray]) -> np.ndarray:
     """The early-stopping score per epoch of per-task ``losses`` (:func:`_losses`;
-    :func:`replication.experiments.run.stopping_score`: the lon and lat losses, summed)."""
-    return np.sum([losses[k.removeprefix("val_").removesuffix("_loss")] for k in run.STOPPING_KEYS], axis=0)
+    :func:`replication.experiments.stopping.stopping_score`: the lon and lat losses, summed)."""
+    return np.sum([losses[k.removeprefix("val_").removesuffix("_loss")] for k in stopping.STOPPING_KEYS], axis=0)
 
 
 def _reported_test_score(spec: plan.RunSpec, results_dir: Path) -> float:

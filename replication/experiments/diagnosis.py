@@ -149,12 +149,11 @@ def _multitask_lstm(profile, duration: int, split: str, fold: int, data_dir: Pat
     process only."""
     from replication.experiments import run
 
-    name = f"{profile.name}-all-windows"
-    profiles.PROFILES[name] = dataclasses.replace(profile, name=name, window_stride=1, max_samples=None)
+    all_windows = dataclasses.replace(profile, name=f"{profile.name}-all-windows", window_stride=1, max_samples=None)
     out = work_dir / f"lstm_{duration}s_{split}_f{fold}.json"
     files = run.RunFiles.of(out)
     shutil.rmtree(files.partial, ignore_errors=True)    # a fresh training: no epoch log of an earlier one resumed
-    run.train_and_evaluate(name, "lstm", duration, split, fold, out=str(out), data_dir=str(data_dir))
+    run.train_and_evaluate(all_windows, "lstm", duration, split, fold, out=str(out), data_dir=str(data_dir))
     shutil.rmtree(files.partial, ignore_errors=True)    # as `tmmoe run` does once its run is written
     return io.load_npz(files.predictions, rebuild="`make diagnosis`")["lon_pred"]
 
@@ -244,12 +243,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     """``tmmoe diagnose``: the parsed arguments handed to :func:`write_diagnosis`."""
-    write_diagnosis(args.profile, data_dir=args.data_dir, results_dir=args.results_dir, duration=args.duration,
+    write_diagnosis(profiles.get_profile(args.profile), data_dir=args.data_dir, results_dir=args.results_dir,
+                    duration=args.duration,
                     split=args.split, fold=args.fold, only=args.only)
     return 0
 
 
-def write_diagnosis(profile: str = "fast", *, data_dir: str | Path | None = None,
+def write_diagnosis(profile: profiles.Profile = profiles.FAST, *, data_dir: str | Path | None = None,
                     results_dir: str | Path | None = None, duration: int = 6, split: str = "vehicle", fold: int = 0,
                     only=None) -> Path:
     """``diagnosis.{csv,md}`` in ``results_dir``: the experiments of :data:`EXPERIMENTS` (or ``only`` those; ridge on
@@ -261,10 +261,8 @@ def write_diagnosis(profile: str = "fast", *, data_dir: str | Path | None = None
     """
     from replication.experiments.provenance import PROVENANCE, commits_text
 
-    name = profile
-    profile = profiles.get_profile(name)
-    data_dir = profiles.default_dir("data", name) if data_dir is None else data_dir
-    results_dir = profiles.default_dir("results", name) if results_dir is None else results_dir
+    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
+    results_dir = profiles.default_dir("results", profile) if results_dir is None else results_dir
     experiments = tuple(only) if only else EXPERIMENTS
     if experiments[0] != "ridge_last":
         experiments = ("ridge_last",) + tuple(e for e in experiments if e != "ridge_last")

@@ -63,14 +63,17 @@ def _same_windows(a, b, spec: plan.RunSpec, causal_dir: Path) -> None:
 
 
 def lookahead_frame(paper: profiles.Profile, paper_dir: Path, causal: profiles.Profile,
-                    causal_dir: Path) -> pd.DataFrame:
+                    causal_dir: Path, verified: dict[str, set] | None = None) -> pd.DataFrame:
     """One row per (split, model, D, task): the paper-input and causal values and causal minus paper.
 
     Columns: ``paper``, ``causal`` (the metric of each cell, mean over its folds), ``diff`` with its 95 %
     paired bootstrap interval ``lo``/``hi`` and ``verdict`` (``worse``: causal inputs cost the model,
-    ``better``: they help, ``not resolved``: the interval holds 0).
+    ``better``: they help, ``not resolved``: the interval holds 0). ``verified``: per profile name, the runs
+    whose files are checked already.
     """
-    paper_preds, causal_preds = collect.RunPredictions(paper_dir), collect.RunPredictions(causal_dir)
+    verified = verified or {}
+    paper_preds = collect.RunPredictions(paper_dir, verified.get(paper.name, ()))
+    causal_preds = collect.RunPredictions(causal_dir, verified.get(causal.name, ()))
     rows = []
     for split in paper.splits:
         for model, kind, task in _cells(paper):
@@ -132,12 +135,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     """``tmmoe lookahead``: the parsed arguments handed to :func:`write_lookahead`."""
-    write_lookahead(args.profile, results_dir=args.results_dir, causal_results_dir=args.causal_results_dir,
+    write_lookahead(profiles.get_profile(args.profile), results_dir=args.results_dir, causal_results_dir=args.causal_results_dir,
                     out_dir=args.out_dir)
     return 0
 
 
-def write_lookahead(profile: str = "fast", *, results_dir: str | Path | None = None,
+def write_lookahead(profile: profiles.Profile = profiles.FAST, *, results_dir: str | Path | None = None,
                     causal_results_dir: str | Path | None = None, out_dir: str | Path | None = None) -> Path:
     """``lookahead.{csv,md}``: the Table 1 of ``profile`` (paper inputs) against its causal twin's, from both
     tables' saved predictions; returns the Markdown file.
@@ -147,21 +150,22 @@ def write_lookahead(profile: str = "fast", *, results_dir: str | Path | None = N
         results_dir: its results (``None``: the profile's). causal_results_dir: the twin's (``None``: its
             profile's). out_dir: where the files go (``None``: ``results_dir``).
     """
-    paper = profiles.get_profile(profile)
+    paper = profile
     if paper.inputs != "paper":
         raise InputError(f"profile '{paper.name}' already has causal inputs", column="--profile",
                          hint="name the paper-input profile (e.g. fast); its causal twin is found from it")
     causal = profiles.get_profile(paper.name + profiles.CAUSAL_SUFFIX)
-    paper_dir = Path(profiles.default_dir("results", paper.name) if results_dir is None else results_dir)
+    paper_dir = Path(profiles.default_dir("results", paper) if results_dir is None else results_dir)
     # not RESULTS_DIR, which names the paper-input profile's directory
     causal_dir = Path(causal_results_dir) if causal_results_dir else \
-        config.ROOT / profiles.default_dirs(causal.name)["results"]
-    runs = {}
+        config.ROOT / profiles.default_dirs(causal)["results"]
+    runs, verified = {}, {}
     for prof, where in ((paper, paper_dir), (causal, causal_dir)):
-        specs = plan.table1_runs(prof) + plan.baseline_runs(prof)
-        runs.update({f"{prof.name}/{k}": v for k, v in collect.read_runs(specs, where, prof).items()})
+        read = collect.read_runs(plan.table1_runs(prof) + plan.baseline_runs(prof), where, prof)
+        verified[prof.name] = set(read)
+        runs.update({f"{prof.name}/{k}": v for k, v in read.items()})
     notes = provenance.provenance_note(runs, versions.environment())
-    frame = lookahead_frame(paper, paper_dir, causal, causal_dir)
+    frame = lookahead_frame(paper, paper_dir, causal, causal_dir, verified)
     out = Path(out_dir) if out_dir else paper_dir
     md = lookahead_markdown(frame, paper, causal, notes)
     io.write_csv(out / "lookahead.csv", frame)

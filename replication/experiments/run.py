@@ -33,6 +33,7 @@ An interrupted run resumes from the Keras ``BackupAndRestore`` checkpoint
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shutil
 import sys
 import time
@@ -41,8 +42,12 @@ from pathlib import Path
 import numpy as np
 
 from replication import config, datafiles, io, profiles, serving, versions
+from replication.datafiles import Samples
 from replication.errors import InputError
 from replication.experiments import dataset, metrics
+from replication.experiments.normalise import Standardiser
+from replication.experiments.stopping import history_from_entries
+from replication.profiles import Profile
 from replication.scheduling import checkpoint, lock, status, verify
 from replication.scheduling.plan import RunFiles
 
@@ -67,41 +72,6 @@ def set_threads(tf, threads: int) -> None:
 def run_seed(model: str, duration: int, split: str, fold: int, drop: str | None = None) -> int:
     """The run's global seed (weights initialisation, batch order)."""
     return config.derive_seed("run", model, int(duration), split, int(fold), drop or "all")
-
-
-def _rounded_logs(logs: dict) -> dict:
-    return {k: metrics.rounded(v) for k, v in sorted(logs.items())}
-
-
-VALIDATION_KEYS = ("val_intent_loss", "val_lon_loss", "val_lat_loss")
-STOPPING_KEYS = ("val_lon_loss", "val_lat_loss")
-
-
-def stopping_score(entry: dict) -> float | None:
-    """Early-stopping criterion of an epoch: the two trajectory tasks' validation
-    losses (MSE of the standardised lon and lat displacements), summed.
-
-    Not eq. 16 itself: its ``log sigma`` terms keep falling while the sigmas
-    adapt, long after the task losses have converged. Not the intention
-    cross-entropy either: on this data it reaches its minimum after 3 or 4
-    epochs and then rises while the validation accuracy stays where it is
-    (the predicted probabilities grow more confident), long before the
-    trajectory losses stop falling; a criterion that includes it stops
-    training there (docs/deviations.md, docs/convergence.md). The intention
-    metrics are reported for the weights this criterion keeps.
-    """
-    values = [entry.get(k) for k in STOPPING_KEYS]
-    return None if any(v is None for v in values) else sum(values)
-
-
-def best_entry(entries: list[dict], min_delta: float = 0.0) -> dict | None:
-    """The epoch whose weights are kept: the last that improved the stopping score by more than ``min_delta``."""
-    best = None
-    for e in entries:
-        score = stopping_score(e)
-        if score is not None and (best is None or score < stopping_score(best) - min_delta):
-            best = e
-    return best
 
 
 SIGMA_TOLERANCE = 0.25
@@ -130,87 +100,7 @@ def sigma_check(entry: dict) -> dict:
     return out
 
 
-def make_protocol_log(state_dir: Path, x_test, y_test, batch_size: int, patience: int | None,
-                      min_delta: float = 0.0, name: str | None = None, epochs: int | None = None):
-    """A Keras callback: per-epoch test evaluation, epoch log, early stopping.
-
-    Everything it needs to resume lives in ``state_dir`` (``log.json``,
-    ``best.weights.h5``), so early stopping continues correctly after an
-    interruption. Paper, Fig. 10: "In each epoch, the loss function is
-    computed independently for the test set" (``x_test`` ``None``: not
-    per epoch, for profiles that evaluate the test set once at the end).
-    Training stops after
-    ``patience`` epochs without a decrease of :func:`stopping_score` by more
-    than ``min_delta`` (``stopped_on_plateau`` is then set). With ``name``,
-    every epoch prints one line that names the run (epoch k of ``epochs``,
-    the validation task losses, the best epoch so far, the rate, the epoch's
-    wall time), so that the interleaved output of parallel runs stays readable.
-    """
-    import keras
-
-    class ProtocolLog(keras.callbacks.Callback):
-        def __init__(self):
-            super().__init__()
-            self.log_path = state_dir / "log.json"
-            self.best_path = state_dir / "best.weights.h5"
-            self.entries: list[dict] = []
-            self.epoch_seconds: list[float] = []
-            self.stopped_on_plateau = False
-            self._started = None
-
-        def on_train_begin(self, logs=None):
-            if self.log_path.exists():
-                log = io.read_json(self.log_path, rebuild="the same `tmmoe run` after deleting "
-                                   f"{state_dir} (the run then starts over)")
-                if not isinstance(log, dict) or not isinstance(log.get("entries"), list):
-                    raise InputError("is not a training log (no list of entries)", path=self.log_path,
-                                     hint=f"delete {state_dir} and rerun; the run then starts over")
-                self.entries = log["entries"]
-
-        def on_epoch_begin(self, epoch, logs=None):
-            # BackupAndRestore resumes at ``epoch``; forget anything logged after it.
-            self.entries = [e for e in self.entries if e["epoch"] < epoch]
-            self._started = time.perf_counter()
-
-        @property
-        def best(self) -> dict | None:
-            return best_entry(self.entries, min_delta)
-
-        def on_epoch_end(self, epoch, logs=None):
-            logs = logs if logs is not None else {}
-            test = ({} if x_test is None else
-                    self.model.evaluate(x_test, y_test, batch_size=batch_size, verbose=0, return_dict=True))
-            entry = {"epoch": epoch, "learning_rate": metrics.rounded(float(self.model.optimizer.learning_rate)),
-                     **_rounded_logs(logs), **_rounded_logs({f"test_{k}": v for k, v in test.items()})}
-            self.entries.append(entry)
-            best = self.best
-            if best is not None and best["epoch"] == epoch and patience is not None:
-                with io.atomic_path(self.best_path, suffix=".weights.h5") as tmp:
-                    self.model.save_weights(tmp)
-            io.write_json(self.log_path, {"entries": self.entries})
-            self.epoch_seconds.append(time.perf_counter() - self._started)
-            if name is not None:
-                print(epoch_line(name, entry, best, epochs, self.epoch_seconds[-1]), flush=True)
-            if patience is not None and best is not None and epoch - best["epoch"] >= patience:
-                self.model.stop_training = True
-                self.stopped_on_plateau = True
-            logs.update({f"test_{k}": v for k, v in test.items()})
-
-    return ProtocolLog()
-
-
-def epoch_line(name: str, entry: dict, best: dict | None, epochs: int | None, seconds: float) -> str:
-    """One progress line of an epoch, naming its run."""
-    score = stopping_score(entry)
-    losses = " ".join(f"{k[4:-5]} {entry[k]:.4f}" for k in VALIDATION_KEYS if entry.get(k) is not None)
-    total = f"/{epochs}" if epochs else ""
-    best_text = "" if best is None else f", best epoch {best['epoch'] + 1}"
-    score_text = "" if score is None else f" (score {score:.4f}{best_text})"
-    return (f"run {name}: epoch {entry['epoch'] + 1}{total}, validation {losses}{score_text}, "
-            f"lr {entry['learning_rate']:.3g}, {seconds:.1f} s")
-
-
-def stop_reason(on_plateau: bool, epochs_run: int, profile) -> str:
+def stop_reason(on_plateau: bool, profile: Profile) -> str:
     """Why training ended: ``plateau`` (early stopping), ``cap`` (the epoch limit
     with early stopping on) or ``fixed`` (all epochs, as the paper trains)."""
     if on_plateau:
@@ -218,18 +108,166 @@ def stop_reason(on_plateau: bool, epochs_run: int, profile) -> str:
     return "fixed" if profile.patience is None else "cap"
 
 
-def history_from_entries(entries: list[dict]) -> dict:
-    """Epoch log -> ``{"epoch": [...], key: [...]}`` (one list per metric)."""
-    keys = sorted({k for e in entries for k in e})
-    return {k: [e.get(k) for e in entries] for k in keys}
+# --------------------------------------------------------------- the steps of one run
 
 
-def train_and_evaluate(profile: str, model: str, duration: int, split: str, fold: int, *, out: str | Path,
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """Step 1: the run's samples, its three parts and their standardised arrays."""
+
+    samples: Samples
+    fit: Samples
+    val: Samples
+    test: Samples
+    norm: Standardiser
+    xy_fit: tuple
+    xy_val: tuple
+    xy_test: tuple
+
+
+def prepare(profile: Profile, model: str, duration: int, split: str, fold: int, data_dir: str | Path,
+            drop: str | None = None) -> Prepared:
+    """Load and partition the samples (:func:`replication.experiments.dataset.prepare`), then standardise
+    them with statistics of the fitting part only."""
+    if model not in profiles.MODELS:
+        raise InputError(f"unknown model '{model}'", column="--model", hint="use tmmoe or lstm")
+    if duration not in config.INPUT_LENGTHS_S:
+        raise InputError(f"duration {duration} s is not one of {config.INPUT_LENGTHS_S}", column="--duration")
+    samples, part = dataset.prepare(data_dir, duration, profile, split, fold, drop)
+    fit, val, test = (samples.take(p) for p in (part.fit, part.val, part.test))
+    norm = Standardiser.fit(fit.X, fit.y_lon, fit.y_lat)
+
+    def xy(s):
+        return norm.transform_x(s.X), {"intent": s.y_intent, "lon": norm.transform_target("lon", s.y_lon),
+                                       "lat": norm.transform_target("lat", s.y_lat)}
+
+    return Prepared(samples, fit, val, test, norm, xy(fit), xy(val), xy(test))
+
+
+def build(profile: Profile, model: str, example: np.ndarray):
+    """Step 2: the network and its trainer (eq. 16's loss), built on ``example`` (one standardised
+    window), with Adam's slots created."""
+    from replication import models
+
+    input_shape = example.shape[1:]
+    if model == "tmmoe":
+        net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
+    else:
+        net = models.build_lstm(input_shape, **dict(profile.lstm_kwargs))
+    trainer = models.make_trainer(net, learning_rate=profile.learning_rate,
+                                  log_sigma_scale=profile.log_sigma_scale)
+    trainer(example)  # build it: BackupAndRestore restores into built models only
+    # Adam's slots created here, eagerly, not while the first train step is traced
+    # (same zeros, same values; saves seconds of tracing per run)
+    trainer.optimizer.build(trainer.trainable_variables)
+    return net, trainer
+
+
+def fit(trainer, data: Prepared, profile: Profile, files: RunFiles, verbose: int = 0):
+    """Step 3: train with the rate schedule, the epoch log and the checkpoint (resumed where one is),
+    then restore the best epoch's weights. Returns ``(log, weights)``: the
+    :class:`~replication.experiments.protocol_log.ProtocolLog` and which weights were kept."""
+    import keras
+
+    from replication.experiments.protocol_log import ProtocolLog
+
+    name = files.result.stem
+    files.partial.mkdir(parents=True, exist_ok=True)
+    x_test, y_test = data.xy_test
+    log = ProtocolLog(files.partial, x_test if profile.test_each_epoch else None, y_test,
+                      profile.batch_size, profile.patience, profile.min_delta, name=name, epochs=profile.epochs)
+    schedule = keras.callbacks.LearningRateScheduler(lambda epoch, lr: profile.learning_rate_at(epoch))
+    backup = checkpoint.backup_and_restore(files.partial / "backup")
+    (x_fit, y_fit), xy_val = data.xy_fit, data.xy_val
+    print(f"run {name}: {len(data.fit)} fit, {len(data.val)} validation, {len(data.test)} test windows, "
+          f"input {tuple(x_fit.shape[1:])}, up to {profile.epochs} epochs", flush=True)
+    trainer.fit(x_fit, y_fit, validation_data=xy_val, epochs=profile.epochs, batch_size=profile.batch_size,
+                shuffle=True, callbacks=[schedule, log, backup], verbose=verbose)
+    best = log.best
+    if profile.patience is not None and best is not None and log.best_path.exists():
+        trainer.load_weights(log.best_path)
+        return log, f"best validation task losses (epoch {best['epoch'] + 1})"
+    return log, "last"
+
+
+def evaluate(net, data: Prepared, batch_size: int) -> dict:
+    """Step 4: the trained network's predictions and metrics on the test and the validation part.
+
+    One graph for every batch size: each part ends in a partial batch of its own size, for which
+    Keras' predict would trace the network again (seconds per run). The same batches through the
+    same network: the same values, bit for bit. Returns ``{"test": (prob, lon, lat, metrics),
+    "validation": (...)}``, lon and lat in metres.
+    """
+    forward = serving.compiled_call(net)
+    norm = data.norm
+
+    def predict(x, s):
+        batches = [forward(np.asarray(x[i:i + batch_size], np.float32)) for i in range(0, len(x), batch_size)]
+        p = {task: np.concatenate([b[task].numpy() for b in batches]) for task in batches[0]}
+        lon, lat = norm.inverse_target("lon", p["lon"]), norm.inverse_target("lat", p["lat"])
+        return np.asarray(p["intent"], np.float32), lon, lat, metrics.evaluate(
+            y_intent=s.y_intent, prob=p["intent"], y_lon=s.y_lon, lon=lon, y_lat=s.y_lat, lat=lat)
+
+    return {"test": predict(data.xy_test[0], data.test), "validation": predict(data.xy_val[0], data.val)}
+
+
+def write(files: RunFiles, net, data: Prepared, predicted: dict, log, data_dir: str | Path) -> None:
+    """Step 5: the run's model (raw windows in, metres out), test predictions and history.
+
+    The reported predictions come from the trained network on the standardised windows; the saved
+    model gives the same within float tolerance (tests/test_predict.py).
+    """
+    from replication import models
+
+    prob, lon, lat, _ = predicted["test"]
+    val_prob = predicted["validation"][0]
+    test, val = data.test, data.val
+    events = datafiles.load_events(data_dir)
+    lc_class, time_to_lce = datafiles.lane_change_timing(test, events)
+    with io.atomic_path(files.model) as tmp:
+        models.scaled_predictor(net, data.norm, data.samples.feature_names).save(tmp)
+    io.write_npz(files.predictions, sample_index=test.index, recording=test.recording,
+                 car_id=test.car_id, t_end=test.t_end, intent_true=test.y_intent, intent_prob=prob,
+                 lon_true=test.y_lon, lon_pred=lon, lat_true=test.y_lat, lat_pred=lat,
+                 lc_class=lc_class, time_to_lce=time_to_lce,
+                 # the validation part's probabilities: the anticipation table's threshold (anticipation.py)
+                 val_sample_index=val.index, val_recording=val.recording, val_car_id=val.car_id,
+                 val_t_end=val.t_end, val_intent_true=val.y_intent, val_intent_prob=val_prob,
+                 val_lc_class=datafiles.lane_change_timing(val, events)[0],
+                 feature_names=data.samples.feature_names, **data.norm.as_arrays())
+    io.write_json(files.history, history_from_entries(log.entries))
+
+
+def result_of(profile: Profile, spec: dict, seed: int, data: Prepared, log, weights: str,
+              predicted: dict) -> dict:
+    """The result file's content (its ``files`` digests are added when it is written)."""
+    best = log.best
+    updates_per_epoch = -(-len(data.fit) // profile.batch_size)
+    return {
+        "run": {"kind": "model", **spec, "profile": profile.name, "seed": seed},
+        "profile": profile.as_dict(),
+        "data": {"file": Path(data.samples.path).name, "n_fit": len(data.fit), "n_val": len(data.val),
+                 "n_test": len(data.test), "timesteps": int(data.xy_fit[0].shape[1]),
+                 "features": list(data.samples.feature_names)},
+        "training": {"epochs_run": len(log.entries), "weights": weights,
+                     "best_epoch": None if best is None else best["epoch"] + 1,
+                     "stopped": stop_reason(log.stopped_on_plateau, profile),
+                     "updates": len(log.entries) * updates_per_epoch,
+                     "updates_to_best": None if best is None else (best["epoch"] + 1) * updates_per_epoch,
+                     # eq. 16's sigmas at the reported epoch (the restored one, else the last)
+                     "sigmas": sigma_check(best if weights != "last" else log.entries[-1])},
+        "test": predicted["test"][3],
+        "validation": predicted["validation"][3],
+        "environment": versions.environment(),
+    }
+
+
+def train_and_evaluate(profile: Profile, model: str, duration: int, split: str, fold: int, *, out: str | Path,
                        data_dir: str | Path, drop: str | None = None, verbose: int = 0) -> tuple[dict, list[float]]:
-    """Train one run and write its model, predictions and history.
+    """Train one run and write its model, predictions and history: prepare, build, fit, evaluate, write.
 
     Args:
-        profile: the profile's name (:mod:`.profiles`).
+        profile: the protocol (:mod:`replication.profiles`).
         model: ``tmmoe`` or ``lstm``. duration: D in s (3, 6 or 9). split: ``random`` or ``vehicle``.
         fold: the fold of the training part. drop: a feature group removed (Table 2), or ``None``.
         out: the result file ``X.json`` (not written here; its siblings are).
@@ -239,123 +277,20 @@ def train_and_evaluate(profile: str, model: str, duration: int, split: str, fold
         ``(result, epoch_seconds)``: the result dict (not yet written) and the
         wall time of each epoch.
     """
-    profile = profiles.get_profile(profile)
-    if model not in profiles.MODELS:
-        raise InputError(f"unknown model '{model}'", column="--model", hint="use tmmoe or lstm")
-    if duration not in config.INPUT_LENGTHS_S:
-        raise InputError(f"duration {duration} s is not one of {config.INPUT_LENGTHS_S}", column="--duration")
     files = RunFiles.of(out)
-    name = files.result.stem
-    samples, part = dataset.prepare(data_dir, duration, profile, split, fold, drop)
+    data = prepare(profile, model, duration, split, fold, data_dir, drop)
 
     import tensorflow as tf
 
     set_threads(tf, profile.threads)
     seed = config.set_global_seed(run_seed(model, duration, split, fold, drop))
-
-    import keras
-
-    from replication import models
-    from replication.experiments.normalise import Standardiser
-
-    fit, val, test = (samples.take(p) for p in (part.fit, part.val, part.test))
-    norm = Standardiser.fit(fit.X, fit.y_lon, fit.y_lat)
-
-    def xy(s):
-        return norm.transform_x(s.X), {"intent": s.y_intent, "lon": norm.transform_target("lon", s.y_lon),
-                                       "lat": norm.transform_target("lat", s.y_lat)}
-
-    x_fit, y_fit = xy(fit)
-    x_val, y_val = xy(val)
-    x_test, y_test = xy(test)
-
-    input_shape = x_fit.shape[1:]
-    updates_per_epoch = -(-len(fit) // profile.batch_size)
-    if model == "tmmoe":
-        net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
-    else:
-        net = models.build_lstm(input_shape, **dict(profile.lstm_kwargs))
-    trainer = models.make_trainer(net, learning_rate=profile.learning_rate,
-                                  log_sigma_scale=profile.log_sigma_scale)
-    trainer(x_fit[:1])  # build it: BackupAndRestore restores into built models only
-    # Adam's slots created here, eagerly, not while the first train step is traced
-    # (same zeros, same values; saves seconds of tracing per run)
-    trainer.optimizer.build(trainer.trainable_variables)
-
-    state_dir = files.partial
-    state_dir.mkdir(parents=True, exist_ok=True)
-    log = make_protocol_log(state_dir, x_test if profile.test_each_epoch else None, y_test,
-                            profile.batch_size, profile.patience, profile.min_delta, name=name,
-                            epochs=profile.epochs)
-    schedule = keras.callbacks.LearningRateScheduler(lambda epoch, lr: profile.learning_rate_at(epoch))
-    backup = checkpoint.backup_and_restore(state_dir / "backup")
-    print(f"run {name}: {len(fit)} fit, {len(val)} validation, {len(test)} test windows, "
-          f"input {tuple(input_shape)}, up to {profile.epochs} epochs", flush=True)
-    trainer.fit(x_fit, y_fit, validation_data=(x_val, y_val), epochs=profile.epochs,
-                batch_size=profile.batch_size, shuffle=True, callbacks=[schedule, log, backup],
-                verbose=verbose)
-
-    best = log.best
-    weights = "last"
-    if profile.patience is not None and best is not None and log.best_path.exists():
-        trainer.load_weights(log.best_path)
-        weights = f"best validation task losses (epoch {best['epoch'] + 1})"
-
-    # The saved model: raw windows in, metres out (the statistics are part of it).
-    # The reported predictions come from the trained network on the standardised
-    # windows it was evaluated on during training; the saved model gives the same
-    # within float tolerance (tests/test_predict.py).
-    scaled = models.scaled_predictor(net, norm, samples.feature_names)
-
-    # One graph for every batch size: the test and the validation set each end in a partial
-    # batch of its own size, for which Keras' predict would trace the network again (seconds per
-    # run). The same batches through the same network: the same values, bit for bit.
-    forward = serving.compiled_call(net)
-
-    def predict(x, s):
-        batches = [forward(np.asarray(x[i:i + profile.batch_size], np.float32))
-                   for i in range(0, len(x), profile.batch_size)]
-        p = {task: np.concatenate([b[task].numpy() for b in batches]) for task in batches[0]}
-        lon, lat = norm.inverse_target("lon", p["lon"]), norm.inverse_target("lat", p["lat"])
-        return np.asarray(p["intent"], np.float32), lon, lat, metrics.evaluate(
-            y_intent=s.y_intent, prob=p["intent"], y_lon=s.y_lon, lon=lon, y_lat=s.y_lat, lat=lat)
-
-    prob, lon, lat, test_metrics = predict(x_test, test)
-    val_prob, *_, val_metrics = predict(x_val, val)
-    events = datafiles.load_events(data_dir)
-    lc_class, time_to_lce = datafiles.lane_change_timing(test, events)
-
-    with io.atomic_path(files.model) as tmp:
-        scaled.save(tmp)
-    io.write_npz(files.predictions, sample_index=test.index, recording=test.recording,
-                 car_id=test.car_id, t_end=test.t_end, intent_true=test.y_intent, intent_prob=prob,
-                 lon_true=test.y_lon, lon_pred=lon, lat_true=test.y_lat, lat_pred=lat,
-                 lc_class=lc_class, time_to_lce=time_to_lce,
-                 # the validation part's probabilities: the anticipation table's threshold (anticipation.py)
-                 val_sample_index=val.index, val_recording=val.recording, val_car_id=val.car_id,
-                 val_t_end=val.t_end, val_intent_true=val.y_intent, val_intent_prob=val_prob,
-                 val_lc_class=datafiles.lane_change_timing(val, events)[0],
-                 feature_names=samples.feature_names, **norm.as_arrays())
-    io.write_json(files.history, history_from_entries(log.entries))
-    result = {
-        "run": {"kind": "model", "name": name, "model": model, "duration": duration,
-                "split": split, "fold": fold, "drop": drop, "profile": profile.name,
-                "seed": seed},
-        "profile": profile.as_dict(),
-        "data": {"file": Path(samples.path).name, "n_fit": len(fit), "n_val": len(val), "n_test": len(test),
-                 "timesteps": int(input_shape[0]), "features": list(samples.feature_names)},
-        "training": {"epochs_run": len(log.entries), "weights": weights,
-                     "best_epoch": None if best is None else best["epoch"] + 1,
-                     "stopped": stop_reason(log.stopped_on_plateau, len(log.entries), profile),
-                     "updates": len(log.entries) * updates_per_epoch,
-                     "updates_to_best": None if best is None else (best["epoch"] + 1) * updates_per_epoch,
-                     # eq. 16's sigmas at the reported epoch (the restored one, else the last)
-                     "sigmas": sigma_check(best if weights != "last" else log.entries[-1])},
-        "test": test_metrics,
-        "validation": val_metrics,
-        "environment": versions.environment(),
-    }
-    return result, log.epoch_seconds
+    net, trainer = build(profile, model, data.xy_fit[0][:1])
+    log, weights = fit(trainer, data, profile, files, verbose)
+    predicted = evaluate(net, data, profile.batch_size)
+    write(files, net, data, predicted, log, data_dir)
+    spec = {"name": files.result.stem, "model": model, "duration": duration, "split": split, "fold": fold,
+            "drop": drop}
+    return result_of(profile, spec, seed, data, log, weights, predicted), log.epoch_seconds
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -374,30 +309,32 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     lock.add_argument(parser)
 
 
-def run_model(profile: str, model: str, duration: int, split: str, fold: int, *, out: str | Path,
+def run_model(profile: Profile, model: str, duration: int, split: str, fold: int, *, out: str | Path,
               data_dir: str | Path | None = None, drop: str | None = None, verbose: int = 0,
               if_locked: str = "wait") -> int:
     """``tmmoe run`` as a call: train and write one run unless it is done, under the run's lock (no other
-    process trains it meanwhile), then one progress line. Returns the command's exit code
-    (:func:`replication.scheduling.lock.exit_code`).
+    process trains it meanwhile). Returns the command's exit code (:func:`replication.scheduling.lock.exit_code`).
 
     Args: those of :func:`train_and_evaluate`; ``data_dir`` ``None`` is the profile's data folder;
     ``if_locked``: ``wait`` for another holder of the run, or ``skip`` it.
     """
-    profiles.get_profile(profile)
     data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
-    return status.run_unless_done_and_report(
-        profile, out, "run", lambda: train_and_write(profile, model, duration, split, fold, out=out, data_dir=data_dir,
-                                                     drop=drop, verbose=verbose), if_locked=if_locked)
+    outcome = lock.run_unless_done(out, "run", lambda: train_and_write(profile, model, duration, split, fold, out=out,
+                                                                       data_dir=data_dir, drop=drop, verbose=verbose),
+                                   wait=if_locked == "wait")
+    return lock.exit_code(outcome, if_locked)
 
 
 def command(args: argparse.Namespace) -> int:
-    """``tmmoe run``: the parsed arguments handed to :func:`run_model`."""
-    return run_model(args.profile, args.model, args.duration, args.split, args.fold, out=args.out,
-                     data_dir=args.data_dir, drop=args.drop, verbose=args.verbose, if_locked=args.if_locked)
+    """``tmmoe run``: the parsed arguments handed to :func:`run_model`, then one progress line of the profile."""
+    profile = profiles.get_profile(args.profile)
+    code = run_model(profile, args.model, args.duration, args.split, args.fold, out=args.out, data_dir=args.data_dir,
+                     drop=args.drop, verbose=args.verbose, if_locked=args.if_locked)
+    status.report(profile, args.out)
+    return code
 
 
-def train_and_write(profile: str, model: str, duration: int, split: str, fold: int, *, out: str | Path,
+def train_and_write(profile: Profile, model: str, duration: int, split: str, fold: int, *, out: str | Path,
                     data_dir: str | Path, drop: str | None = None, verbose: int = 0) -> dict:
     """:func:`train_and_evaluate`, then the timing and the result file (written last); returns the result."""
     files = RunFiles.of(out)
@@ -406,8 +343,7 @@ def train_and_write(profile: str, model: str, duration: int, split: str, fold: i
     result, epoch_seconds = train_and_evaluate(profile, model, duration, split, fold, out=out, data_dir=data_dir,
                                                drop=drop, verbose=verbose)
     wall = time.perf_counter() - start
-    io.write_json(files.timing, {"wall_s": round(wall, 2),
-                                                   "epoch_s": [round(s, 2) for s in epoch_seconds]})
+    io.write_json(files.timing, {"wall_s": round(wall, 2), "epoch_s": [round(s, 2) for s in epoch_seconds]})
     result["files"] = verify.digests(out)       # checked by every reader (scheduling/verify.py)
     io.write_json(out, result)
     shutil.rmtree(files.partial, ignore_errors=True)

@@ -24,7 +24,7 @@ import pandas as pd
 from replication import config, io, profiles, versions
 from replication.errors import InputError
 from replication.experiments.collect import (BASELINE_TASKS, TASK_METRICS, RunPredictions, claims_frame, is_missing,
-                                             read_runs, table1_frame, table2_frame, write_timings)
+                                             table1_frame, table2_frame, write_timings)
 from replication.experiments.provenance import provenance_note
 from replication.scheduling import plan
 
@@ -269,17 +269,18 @@ def evaluation_tables(profile: profiles.Profile, results_dir: Path, data_dir: Pa
 
 def command(args: argparse.Namespace) -> int:
     """``tmmoe table1`` / ``tmmoe table2``: the parsed arguments handed to :func:`make_table`."""
-    return make_table(args.table, args.profile, results_dir=args.results_dir, data_dir=getattr(args, "data_dir", None),
+    return make_table(args.table, profiles.get_profile(args.profile), results_dir=args.results_dir,
+                      data_dir=getattr(args, "data_dir", None),
                       allow_missing=args.allow_missing, quiet=args.quiet)
 
 
-def make_table(table: str, profile: str, *, results_dir: str | Path | None = None,
+def make_table(table: str, profile: profiles.Profile, *, results_dir: str | Path | None = None,
                data_dir: str | Path | None = None, allow_missing: bool = False, quiet: bool = False) -> int:
     """Table 1 (with the claims, the errors at fixed horizons and the anticipation) or Table 2 of a
     profile's runs, written to ``results_dir`` (``table1.{csv,md}`` ... ; ``None``: the profile's).
 
     Args:
-        table: ``table1`` or ``table2``. profile: the profile's name.
+        table: ``table1`` or ``table2``. profile: the protocol.
         data_dir: Table 1's data (the anticipation reads the events and the road; ``None``: the profile's).
         allow_missing: with runs missing, print the partial table instead of an error, and write nothing.
         quiet: write the files without printing the tables.
@@ -287,11 +288,9 @@ def make_table(table: str, profile: str, *, results_dir: str | Path | None = Non
     Returns:
         0 (the command's exit code).
     """
-    name = profile
-    profile = profiles.get_profile(name)
-    results_dir = Path(profiles.default_dir("results", name) if results_dir is None else results_dir)
+    results_dir = Path(profiles.default_dir("results", profile) if results_dir is None else results_dir)
     if table == "table1" and data_dir is None:
-        data_dir = profiles.default_dir("data", name)
+        data_dir = profiles.default_dir("data", profile)
     if table not in ("table1", "table2"):
         raise InputError(f"unknown table '{table}'", hint="use table1 or table2")
     needed = plan.table1_runs(profile) + plan.baseline_runs(profile) if table == "table1" \
@@ -307,16 +306,17 @@ def make_table(table: str, profile: str, *, results_dir: str | Path | None = Non
         claims = claims_frame(profile, results_dir, partial, preds)
         present = [s for s in specs if s.path(results_dir).exists()] if partial else specs
         everything = present + [s for s in plan.baseline_runs(profile) if s.path(results_dir).exists()]
-        provenance = provenance_note(read_runs(everything, results_dir, profile), rendered) if everything else []
-        notes = (provenance + training_notes(read_runs(present, results_dir, profile), present)) if present else []
+        provenance = provenance_note(preds.runs(everything, profile), rendered) if everything else []
+        notes = (provenance + training_notes(preds.runs(present, profile), present)) if present else []
         md = "\n".join([table1_markdown(frame, profile, notes), claims_markdown(claims, profile)])
         if not partial:
             extra = evaluation_tables(profile, results_dir, Path(data_dir), provenance, preds)
     else:
-        frame = table2_frame(profile, results_dir, partial)
+        preds = RunPredictions(results_dir)
+        frame = table2_frame(profile, results_dir, partial, preds)
         specs = plan.table2_runs(profile)
         present = [s for s in specs if s.path(results_dir).exists()]
-        md = table2_markdown(frame, profile, provenance_note(read_runs(present, results_dir, profile), rendered)
+        md = table2_markdown(frame, profile, provenance_note(preds.runs(present, profile), rendered)
                              if present else [])
     if partial:
         print(f"PARTIAL: {len(absent)} of {len(needed)} runs are missing; their cells read \"missing\" "

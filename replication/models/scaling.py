@@ -7,7 +7,7 @@ the two transforms, so that it needs nothing beside the ``.keras`` file:
 
     raw window (batch, T, F)  --Standardise-->  network  --Unstandardise (lon, lat)-->  metres
 
-    model = keras.saving.load_model("tmmoe_6s_random_f0.keras")   # after `import replication`
+    model = keras.saving.load_model("tmmoe_6s_random_f0.keras")   # after `import replication.models`
     out = model.predict(X_raw)       # {"intent": (N, 3), "lon": (N, 30) m, "lat": (N, 30) m}
     model.feature_names              # the F input features, in order
 

@@ -53,9 +53,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def command(args: argparse.Namespace) -> int:
     def default(kind: str, profile: profiles.Profile) -> Path:
         if args.citysim:
-            return config.ROOT / profiles.default_dirs(profile.name, citysim=True)[kind]
-        return profiles.default_dir(kind, profile.name) if profile is profiles.FAST else \
-            config.ROOT / profiles.default_dirs(profile.name)[kind]
+            return config.ROOT / profiles.default_dirs(profile, source="citysim")[kind]
+        return profiles.default_dir(kind, profile) if profile is profiles.FAST else \
+            config.ROOT / profiles.default_dirs(profile)[kind]
 
     args.fast_results = args.fast_results or default("results", profiles.FAST)
     args.control_results = args.control_results or default("results", profiles.CONTROL)

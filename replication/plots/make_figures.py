@@ -182,17 +182,19 @@ def command(args: argparse.Namespace) -> int:
         for f in FIGURES:
             print(f"{f.name:28s} {f.caption}; reads {', '.join(f.reads)}")
         return 0
-    draw_figures(args.profile, split=args.split, fold=args.fold, data_dir=args.data_dir, results_dir=args.results_dir,
+    draw_figures(profiles.get_profile(args.profile), split=args.split, fold=args.fold, data_dir=args.data_dir,
+                 results_dir=args.results_dir,
                  figures_dir=args.figures_dir, only=args.only)
     return 0
 
 
-def draw_figures(profile: str = "fast", *, split: str = "random", fold: int = 0, data_dir: str | Path | None = None,
+def draw_figures(profile: profiles.Profile = profiles.FAST, *, split: str = "random", fold: int = 0,
+                 data_dir: str | Path | None = None,
                  results_dir: str | Path | None = None, figures_dir: str | Path | None = None,
                  only=None) -> list[Path]:
     """Draw the figures (all of :data:`FIGURES`, or ``only`` those) of ``profile``'s data and runs of one split
     and fold into ``figures_dir`` (PNG and PDF); folders ``None`` are the profile's. Returns the PNGs."""
-    p = profiles.get_profile(profile)
+    p = profile
     data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
     results_dir = profiles.default_dir("results", profile) if results_dir is None else results_dir
     figures_dir = profiles.default_dir("figures", profile) if figures_dir is None else figures_dir

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from replication import config, datafiles, io, paper
+from replication import config, datafiles, io, paper, profiles
 from replication.data import formats as data_formats
 from replication.errors import InputError
 from replication.processing import (
@@ -46,14 +46,15 @@ DEFAULT_LCD_STRIDE = 1   # every step inside the LCD stage (the only LCL/LCR lab
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--source", type=Path, default=config.DATA_DIR / "surrogate",
-                        help="directory of CitySim trajectory CSVs and lane_markings.csv")
+    parser.add_argument("--source", type=Path, default=None,
+                        help="directory of CitySim trajectory CSVs and lane_markings.csv "
+                             "(default: the data directory's surrogate/)")
     parser.add_argument("--format", choices=("auto",) + data_formats.FORMATS, default="auto",
                         help="the dataset's format (default auto: detected by the files present)")
     parser.add_argument("--location", default=None,
                         help="NGSIM only: the location of a file that holds several (us-101, i-80, ...)")
-    parser.add_argument("--data-dir", type=Path, default=config.DATA_DIR,
-                        help="where events.csv, samples_*.npz and the report go")
+    parser.add_argument("--data-dir", type=Path, default=None,
+                        help="where events.csv, samples_*.npz and the report go (default: data/, DATA_DIR if set)")
     parser.add_argument("--stride", type=int, default=DEFAULT_STRIDE,
                         help=f"10 Hz steps between window ends (default {DEFAULT_STRIDE} = 0.5 s)")
     parser.add_argument("--lcd-stride", type=int, default=DEFAULT_LCD_STRIDE,
@@ -265,7 +266,9 @@ def process(source: str | Path, data_dir: str | Path, *, fmt: str = "auto", loca
 
 def command(args) -> int:
     """``tmmoe data``: parse, then :func:`process`."""
-    print(process(args.source, args.data_dir, fmt=args.format, location=args.location, durations=args.durations,
+    data_dir = args.data_dir or profiles.default_dir("data", profiles.FAST)
+    print(process(args.source or data_dir / "surrogate", data_dir, fmt=args.format, location=args.location,
+                  durations=args.durations,
                   stride=args.stride, lcd_stride=args.lcd_stride, lcd_rule=args.lcd_rule,
                   lane_keepers=args.lane_keepers, implausible=args.implausible))
     return 0

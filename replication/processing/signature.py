@@ -28,7 +28,9 @@ import os
 import sys
 from pathlib import Path
 
-OUTPUTS = tuple(f"samples_{d}s{kind}.npz" for kind in ("", "_causal") for d in (3, 6, 9)) + \
+from replication.config import INPUT_LENGTHS_S
+
+OUTPUTS = tuple(f"samples_{d}s{kind}.npz" for kind in ("", "_causal") for d in INPUT_LENGTHS_S) + \
     ("events.csv", "data_report.json")
 """The files ``tmmoe data`` writes, each checked for presence (the samples of both processings first)."""
 

@@ -245,15 +245,15 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     profile = profiles.get_profile(args.profile)
-    profiles.fill_default_dirs(args, results_dir="results", data_dir="data")
-    results_dir, data_dir = Path(args.results_dir).resolve(), Path(args.data_dir).resolve()
+    results_dir = Path(args.results_dir or profiles.default_dir("results", profile)).resolve()
+    data_dir = Path(args.data_dir or profiles.default_dir("data", profile)).resolve()
     specs = selected_runs(profile, args.table, args.match)
     if not specs:
         raise InputError("no run of the profile matches", column="--match", hint="see `tmmoe status` for the run names")
     for d in sorted({s.duration for s in specs}):
         path = datafiles.samples_path(data_dir, d, profile.inputs)
         if not path.exists():
-            raise InputError("samples file not found", path=path, hint=f"run `make data DATA_DIR={args.data_dir}` first")
+            raise InputError("samples file not found", path=path, hint=f"run `make data DATA_DIR={data_dir}` first")
     todo = [s for s in specs if not s.path(results_dir).exists()]
     ray = None
     if args.engine == "ray":

@@ -154,7 +154,7 @@ def progress_line(s: dict) -> str:
     return f"[{t['done']}/{t['total']}] profile {s['profile']}: {t['running']} running, {t['missing']} missing; {eta_text(s)}"
 
 
-def report(profile_name: str, out: str | Path) -> None:
+def report(profile: profiles.Profile, out: str | Path) -> None:
     """After a run of ``tmmoe run`` / ``tmmoe baselines``: one progress line for its profile.
 
     Only when ``out`` is in a ``RESULTS_DIR/runs/`` directory and is a run of the profile.
@@ -162,22 +162,9 @@ def report(profile_name: str, out: str | Path) -> None:
     out = Path(out)
     if out.parent.name != "runs":
         return
-    profile = profiles.get_profile(profile_name)
     if out.stem not in {s.name for s in all_runs(profile)}:
         return
     print(progress_line(summary(profile, out.parent.parent)), flush=True)
-
-
-def run_unless_done_and_report(profile: str, out: str | Path, kind: str, work, if_locked: str = "wait") -> int:
-    """The body of ``tmmoe run`` and ``tmmoe baselines``: ``work()`` unless the run whose result file is
-    ``out`` is done, under the run's lock (:func:`replication.scheduling.lock.run_unless_done`: no other
-    process does the same run meanwhile), then one progress line of ``profile``'s runs. Returns the exit
-    code (:func:`replication.scheduling.lock.exit_code`; ``if_locked``: ``wait`` or ``skip``).
-    """
-    profiles.get_profile(profile)
-    outcome = lock.run_unless_done(out, kind, work, wait=if_locked == "wait")
-    report(profile, out)
-    return lock.exit_code(outcome, if_locked)
 
 
 def render(s: dict) -> str:
@@ -206,7 +193,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     profile = profiles.get_profile(args.profile)
-    profiles.fill_default_dirs(args, results_dir="results")
-    s = summary(profile, Path(args.results_dir), args.workers)
+    results_dir = args.results_dir or profiles.default_dir("results", profile)
+    s = summary(profile, Path(results_dir), args.workers)
     print(json.dumps(s, indent=2, sort_keys=True) if args.json else render(s))
     return 0

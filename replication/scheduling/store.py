@@ -298,7 +298,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     profile = profiles.get_profile(args.profile)
-    results_dir = Path(args.results_dir) if args.results_dir else profiles.default_dir("results", profile.name)
+    results_dir = Path(args.results_dir) if args.results_dir else profiles.default_dir("results", profile)
     directory = Path(args.store_dir) if args.store_dir else store_dir(profile.name)
     if args.action == "put":
         paths = [Path(p) for p in args.runs] or [s.path(results_dir) for s in planned(profile)

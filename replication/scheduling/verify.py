@@ -19,9 +19,9 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import zipfile
 from pathlib import Path
 
+from replication import io
 from replication.errors import InputError
 from replication.scheduling.plan import RunFiles
 
@@ -57,19 +57,7 @@ def rebuild_hint(result_path: Path) -> str:
 def check_model(result_path: str | Path, model: Path | None = None) -> None:
     """The run's ``.keras`` archive is complete: a zip whose every member passes its CRC, with a config."""
     model = RunFiles.of(result_path).model if model is None else Path(model)
-    if not model.is_file():
-        raise InputError("the run's model file is missing", path=model, hint=rebuild_hint(result_path))
-    try:
-        with zipfile.ZipFile(model) as zf:
-            bad = zf.testzip()
-            names = set(zf.namelist())
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
-        raise InputError(f"is not a readable Keras model archive, the file is damaged or cut short ({exc})",
-                         path=model, hint=rebuild_hint(result_path)) from None
-    if bad is not None or "config.json" not in names:
-        what = f"member {bad} fails its checksum" if bad is not None else "it has no config.json"
-        raise InputError(f"is not a complete Keras model archive ({what})", path=model,
-                         hint=rebuild_hint(result_path))
+    io.check_keras_archive(model, hint=rebuild_hint(result_path), missing="the run's model file is missing")
 
 
 def verify_run(result_path: str | Path, result: dict | None = None, model: bool = True) -> dict:
@@ -125,7 +113,7 @@ def command(args: argparse.Namespace) -> int:
     from replication.scheduling import plan
 
     profile = profiles.get_profile(args.profile)
-    results_dir = Path(profiles.fill_default_dirs(args, results_dir="results").results_dir)
+    results_dir = Path(args.results_dir or profiles.default_dir("results", profile))
     specs = {"table1": plan.table1_runs(profile) + plan.baseline_runs(profile),
              "table2": plan.table2_runs(profile)}
     chosen = specs[args.table] if args.table else list(dict.fromkeys(specs["table1"] + specs["table2"]))

@@ -2,9 +2,7 @@
 
 * :mod:`.export`: a signature-fixed ``tf.function`` for one window (or any batch), the SavedModel
   export and its loader (``Predictor``, ``compiled_call``, ``export_for_serving``, ``load_served``);
-* :mod:`.predict`: ``tmmoe predict``, a run's model on samples or on trajectory files, in metres;
-* :mod:`.registration`: the Keras registration of the package's layers, installed by
-  ``import replication`` so that ``keras.saving.load_model`` finds them.
+* :mod:`.predict`: ``tmmoe predict``, a run's model on samples or on trajectory files, in metres.
 
 Nothing here imports TensorFlow at module level.
 """

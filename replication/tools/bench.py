@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, io, paper, serving
+from replication import config, io, paper, profiles, serving
 from replication.tools import check_install
 from replication.errors import InputError
 
@@ -53,8 +53,8 @@ def configure_parser(parser) -> None:
     parser.add_argument("--jit", action="store_true", help="also time training with XLA (jit_compile=True)")
     parser.add_argument("--latency-paths", action="store_true",
                         help="time every batch-1 inference path (predict, eager, SavedModel, XLA)")
-    parser.add_argument("--data-dir", type=Path, default=config.DATA_DIR,
-                        help="where tmmoe data wrote samples and data_report.json (default DATA_DIR)")
+    parser.add_argument("--data-dir", type=Path, default=None,
+                        help="where tmmoe data wrote samples and data_report.json (default: data/, DATA_DIR if set)")
     parser.add_argument("--with-data", action="store_true",
                         help="time `tmmoe data --source DATA_DIR/surrogate` here (rewrites DATA_DIR outputs)")
 
@@ -217,12 +217,13 @@ def _fmt_s(seconds: float) -> str:
     return f"{seconds:.2f} s"
 
 
-def _features(args) -> int:
-    if args.features is not None:
-        if args.features < 1:
-            raise InputError(f"--features must be positive, got {args.features}", column="--features")
-        return args.features
-    path = Path(args.data_dir) / "samples_6s.npz"
+def _features(features: int | None, data_dir: Path) -> int:
+    """F: ``features`` if given, else that of the 6 s samples in ``data_dir``, else 40."""
+    if features is not None:
+        if features < 1:
+            raise InputError(f"--features must be positive, got {features}", column="--features")
+        return features
+    path = Path(data_dir) / "samples_6s.npz"
     if path.is_file():
         return int(io.load_npz(path, "`make data`", keys=("feature_names",))["feature_names"].shape[0])
     return 40
@@ -230,40 +231,60 @@ def _features(args) -> int:
 
 # --- command ------------------------------------------------------------------
 def command(args) -> int:
+    """``tmmoe bench``: the parsed arguments handed to :func:`run_bench`."""
+    return run_bench(Path(args.data_dir or profiles.default_dir("data", profiles.FAST)), repeats=args.repeats,
+                     batch_size=args.batch_size, duration=args.duration, features=args.features,
+                     threads=args.threads, quick=args.quick, jit=args.jit, all_latency_paths=args.latency_paths,
+                     with_data=args.with_data)
+
+
+def run_bench(data_dir: Path, *, repeats: int = 5, batch_size: int = 256, duration: int = 6,
+              features: int | None = None, threads: int = 0, quick: bool = False, jit: bool = False,
+              all_latency_paths: bool = False, with_data: bool = False) -> int:
+    """Print training throughput, inference latency, the data processing wall time and the paper
+    profile's estimate (module docstring); ``quick``: tiny sizes, for the tests."""
     import tensorflow as tf
 
-    if args.repeats < 1 or args.batch_size < 1 or args.duration < 1:
+    if repeats < 1 or batch_size < 1 or duration < 1:
         raise InputError("--repeats, --batch-size and --duration must be positive", column="--repeats")
-    if args.threads:
-        tf.config.threading.set_intra_op_parallelism_threads(args.threads)
-        tf.config.threading.set_inter_op_parallelism_threads(args.threads)
-    quick = args.quick
-    steps = 10 if quick else args.duration * config.STEP_HZ
-    features = 4 if quick else _features(args)
-    batch = 16 if quick else args.batch_size
-    repeats = 1 if quick else args.repeats
+    if threads:
+        tf.config.threading.set_intra_op_parallelism_threads(threads)
+        tf.config.threading.set_inter_op_parallelism_threads(threads)
+    steps = 10 if quick else duration * config.STEP_HZ
+    features = 4 if quick else _features(features, data_dir)
+    batch = 16 if quick else batch_size
+    repeats = 1 if quick else repeats
     print(f"tmmoe bench: T={steps} steps ({steps / config.STEP_HZ:g} s), F={features}, batch {batch}, "
           f"median of {repeats} after warm-up, {tf.config.threading.get_intra_op_parallelism_threads() or 'all'} "
           f"intra-op threads{'  [--quick: tiny sizes, numbers mean nothing]' if quick else ''}")
     print(f"device: {check_install.describe_devices(tf)}")
-
-    # training throughput
     sps, models = {}, {}
     for name in paper.MODELS:
         sps[name], models[name] = training_throughput(name, steps, features, batch, repeats, quick=quick)
         print(f"training throughput {LABELS[name] + ':':14} {sps[name]:9.1f} samples/s")
-    if args.jit:
+    if jit:
         for name in paper.MODELS:
             jit_sps, _ = training_throughput(name, steps, features, batch, repeats, jit=True, quick=quick)
             print(f"training throughput {LABELS[name]} + XLA: {jit_sps:9.1f} samples/s")
+    lat = _print_latency(models, batch, quick, all_latency_paths)
+    if with_data:
+        wall, source = time_processing(data_dir), f"measured now on {data_dir}/surrogate"
+    else:
+        wall, source = processing_wall_time(data_dir)
+    print(f"data processing wall time: {'n/a' if wall is None else _fmt_s(wall)}  ({source})")
+    _print_estimate(data_dir, steps, batch, sps, lat)
+    return 0
 
-    # inference latency: the XLA-compiled call (replication.serving.Predictor's path)
+
+def _print_latency(models: dict, batch: int, quick: bool, all_paths: bool) -> dict:
+    """Inference latency of the XLA-compiled call (:class:`replication.serving.Predictor`'s path) at batch 1
+    and ``batch``; with ``all_paths``, every batch-1 path. Returns ``{(model, batch): seconds}``."""
     lat = {(name, b): latency_paths(models[name], b, 10 if quick else 50, ["xla"])["xla"]
            for name in paper.MODELS for b in (1, batch)}
     for b in (1, batch):
         print(f"inference latency batch {b}: TMMOE {lat['tmmoe', b] * 1000:8.2f} ms, LSTM "
               f"{lat['lstm', b] * 1000:8.2f} ms  (XLA tf.function; TMMOE {b / lat['tmmoe', b]:.0f} samples/s)")
-    if args.latency_paths:
+    if all_paths:
         import tempfile
 
         with tempfile.TemporaryDirectory() as tmp:
@@ -271,16 +292,12 @@ def command(args) -> int:
                 paths = latency_paths(models[name], 1, 10 if quick else 50,
                                       ["predictor", "compiled", "xla", "saved_model", "predict", "eager"], Path(tmp))
                 print(f"batch-1 latency {LABELS[name]}: " + ", ".join(f"{k} {v * 1000:.2f} ms" for k, v in paths.items()))
+    return lat
 
-    # data processing wall time
-    if args.with_data:
-        wall, source = time_processing(args.data_dir), f"measured now on {args.data_dir}/surrogate"
-    else:
-        wall, source = processing_wall_time(args.data_dir)
-    print(f"data processing wall time: {'n/a' if wall is None else _fmt_s(wall)}  ({source})")
 
-    # paper profile estimate (measured at this T, scaled linearly in T for the other lengths)
-    counts, count_source = sample_counts(args.data_dir)
+def _print_estimate(data_dir: Path, steps: int, batch: int, sps: dict, lat: dict) -> None:
+    """The paper profile's wall time, from the throughput measured at ``steps`` (scaled linearly in T)."""
+    counts, count_source = sample_counts(data_dir)
     train, infer = {}, {}
     for d in config.INPUT_LENGTHS_S:
         scale = steps / (d * config.STEP_HZ)
@@ -291,4 +308,3 @@ def command(args) -> int:
           f"estimated {_fmt_s(sum(est.values()))}")
     print("  per (model, D): " + ", ".join(f"{m} {d}s {_fmt_s(s)}" for (m, d), s in sorted(est.items())))
     print(f"  samples: {count_source}; epoch = 72% train + 8% validation; other D scaled linearly in T")
-    return 0

@@ -100,7 +100,7 @@ def _lines(text: str) -> list[tuple[int, str]]:
             if not in_table:              # a table's first row is its header
                 drop = [j for j, c in enumerate(cells) if WALL_COLUMNS.search(c)]
             in_table = True
-            ln = "|".join(c for j, c in enumerate(cells) if j not in drop)
+            ln = "|" + "|".join(c for j, c in enumerate(cells) if j not in drop) + "|"
         else:
             in_table = False
         out.append((i + 1, ln))
@@ -117,6 +117,29 @@ def _csv_rows(text: str) -> list[tuple[int, list[str]]]:
         return []
     keep = [i for i, name in enumerate(rows[0]) if not WALL_COLUMNS.search(name)]
     return [(n + 1, [r[i] for i in keep if i < len(r)]) for n, r in enumerate(rows)]
+
+
+def table_differences(a_text: str, b_text: str, csv: bool) -> tuple[int, list[str]]:
+    """How table ``b`` differs from table ``a``, the one comparison of tables (here and :mod:`.fresh_clone`).
+
+    A CSV cell by cell, a Markdown file line by line; the provenance line, wall-time columns and
+    sections left out (:func:`_csv_rows`, :func:`_lines`). Returns the size of ``a`` (cells or lines)
+    and one sentence per difference: ``row N, column 'c': 'new' against 'old'`` (``line N: ...`` in
+    Markdown), or one sentence on a differing shape.
+    """
+    if csv:
+        x, y = _csv_rows(a_text), _csv_rows(b_text)
+        header = x[0][1] if x else []
+        size = sum(len(cells) for _, cells in x[1:])
+        if len(x) != len(y) or (y and y[0][1] != header):
+            return size, [f"{len(y)} rows and columns {(y[0][1] if y else [])[:4]}... against {len(x)} and "
+                          f"{header[:4]}..."]
+        return size, [f"row {n}, column '{header[j]}': {q!r} against {p!r}"
+                      for (n, old), (_, new) in zip(x[1:], y[1:]) for j, (p, q) in enumerate(zip(old, new)) if p != q]
+    x, y = _lines(a_text), _lines(b_text)
+    if len(x) != len(y):
+        return len(x), [f"{len(y)} lines against {len(x)}"]
+    return len(x), [f"line {n}: {q!r} against {p!r}" for (n, p), (_, q) in zip(x, y) if p != q]
 
 
 def difference(a: Path, b: Path, root_a: Path, root_b: Path) -> str | None:
@@ -149,16 +172,8 @@ def difference(a: Path, b: Path, root_a: Path, root_b: Path) -> str | None:
         if not (isinstance(x, dict) and isinstance(y, dict)):
             return "its content differs"
         return "its fields differ (" + ", ".join(sorted(k for k in set(x) | set(y) if x.get(k) != y.get(k))[:5]) + ")"
-    if a.suffix == ".csv":
-        x, y = _csv_rows(ta), _csv_rows(tb)
-    else:
-        x, y = _lines(ta), _lines(tb)
-    if [t for _, t in x] == [t for _, t in y]:
-        return None
-    if len(x) != len(y):
-        return f"{len(y)} lines against {len(x)}"
-    n = next(i for (i, p), (_, q) in zip(x, y) if p != q)
-    return f"line {n} differs"
+    _, found = table_differences(ta, tb, csv=a.suffix == ".csv")
+    return found[0] if found else None
 
 
 def compare_trees(a: Path, b: Path) -> tuple[int, list[str]]:

@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 from replication import config, io, versions
+from replication.tools import equivalence
 from replication.errors import InputError
 
 
@@ -76,33 +77,6 @@ COMPARED: tuple[str, ...] = ("table1.csv", "table1_claims.csv", "horizons.csv", 
 """The run tables ``make table1`` writes and the README quotes."""
 
 
-def _differences(a: Path, b: Path) -> tuple[int, list[str]]:
-    """How many cells (CSV) or lines (Markdown, the provenance line left out) ``a`` holds, and where ``b``
-    differs from it (one sentence each)."""
-    import pandas as pd
-
-    from replication.experiments.provenance import PROVENANCE
-
-    if a.suffix == ".csv":
-        x = pd.read_csv(a, dtype=str, keep_default_na=False)
-        y = pd.read_csv(b, dtype=str, keep_default_na=False)
-        if list(x.columns) != list(y.columns) or x.shape != y.shape:
-            return x.size, [f"shape {y.shape} and columns {list(y.columns)[:4]}... against {x.shape}"]
-        out = []
-        for col in x.columns:
-            for i in (x[col] != y[col]).to_numpy().nonzero()[0]:
-                out.append(f"row {i + 2}, column '{col}': {y[col].iloc[i]!r} against {x[col].iloc[i]!r}")
-        return x.size, out
-
-    def lines(path):     # (1-based line number, text), the provenance line left out
-        return [(i + 1, ln) for i, ln in enumerate(path.read_text().splitlines()) if not ln.startswith(PROVENANCE)]
-
-    keep, other = lines(a), lines(b)
-    if len(keep) != len(other):
-        return len(keep), [f"{len(other)} lines against {len(keep)}"]
-    return len(keep), [f"line {n}: {o!r} against {k!r}" for (n, k), (_, o) in zip(keep, other) if k != o]
-
-
 def compare(clone_results: Path, results: Path) -> list[dict]:
     """Each of :data:`COMPARED` in ``clone_results`` against ``results``: ``file``, ``size`` (cells or
     lines), ``differences`` (sentences), ``missing`` (which side lacks it)."""
@@ -113,7 +87,7 @@ def compare(clone_results: Path, results: Path) -> list[dict]:
             rows.append({"file": name, "size": 0, "differences": [],
                          "missing": "this checkout" if not a.is_file() else "the clone"})
             continue
-        size, diff = _differences(a, b)
+        size, diff = equivalence.table_differences(a.read_text(), b.read_text(), csv=a.suffix == ".csv")
         rows.append({"file": name, "size": size, "differences": diff, "missing": None})
     return rows
 
