@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 from typing import Mapping
 
-from replication import config
+from replication import config, profiles
 from replication.errors import InputError
 
 NEEDS = ("source", "samples", "runs", "baselines")
@@ -102,10 +102,13 @@ def paths(environ: Mapping[str, str] | None = None, root: Path | None = None) ->
     env = os.environ if environ is None else environ
     root = config.ROOT if root is None else Path(root)
     profile = env.get("TMMOE_PROFILE", "fast")
-    data = _resolve(env.get("DATA_DIR") or ("data/smoke" if profile == "smoke" else "data"), root)
+    if profile not in profiles.PROFILES:
+        raise NotebookInputError(f"TMMOE_PROFILE={profile!r} is not a profile", column="TMMOE_PROFILE",
+                                 hint=f"set it to one of: {', '.join(profiles.PROFILES)}")
+    defaults = profiles.default_dirs(profiles.PROFILES[profile])     # make's defaults, from the same place
+    data = _resolve(env.get("DATA_DIR") or defaults["data"], root)
     source = _resolve(env["SOURCE_DIR"], root) if env.get("SOURCE_DIR") else data / "surrogate"
-    results_default = "results" if profile == "fast" else f"results/{profile}"
-    results = _resolve(env.get("RESULTS_DIR") or results_default, root)
+    results = _resolve(env.get("RESULTS_DIR") or defaults["results"], root)
     fold_text = env.get("FIG_FOLD", "0")
     try:
         fold = int(fold_text)
