@@ -197,7 +197,8 @@ def progress_lines(timings: pd.DataFrame) -> list[str]:
     """What is done and what is left: per cell and model, each fold's wall time (min) or ``-``."""
     done = timings.dropna(subset=["wall_s"])
     lines = [f"Runs done: {len(done)} of {len(timings)}; wall time {done.wall_s.sum() / 3600:.2f} h in all "
-             "(one core per run, two runs at a time, on the machine that made each run). Wall time per run "
+             "(one thread per run, on the two cores of the machine that made it, shared with the runs made "
+             "beside it; a resumed run counts the time since it resumed; docs/claims.md). Wall time per run "
              "in minutes, by fold (- not yet run):", "",
              "| Cell | TMMOE | LSTM |", "|---|---|---|"]
     for cell, group in timings.groupby("cell", sort=False):
