@@ -160,14 +160,15 @@ LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table
 SCHEDULING_CODE := replication/scheduling/engine.py replication/scheduling/store.py# schedules or stores runs, runs no step of one
 ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
 CLAIMS_CODE  := replication/experiments/claims.py# the claims table (docs/claims.md): reads finished runs
+GOAL_CODE    := replication/experiments/goal.py# the extension's goal (docs/extension.md): reads finished runs
 BASELINE_CODE := $(addprefix replication/experiments/,baselines.py kalman.py idm.py)
-RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) \
+RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) replication/extension.py \
                 $(filter-out $(TABLE_CODE) $(LOOKAHEAD_CODE) $(BASELINE_CODE) $(SCHEDULING_CODE) $(ANALYSIS_CODE) \
-                  $(CLAIMS_CODE),\
+                  $(CLAIMS_CODE) $(GOAL_CODE),\
                   $(wildcard replication/experiments/*.py replication/scheduling/*.py))
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
-                equivalence claims claims-6s claims-length claims-causal claims-table \
+                equivalence claims claims-6s claims-length claims-causal claims-table extension extension-table \
                 diagnosis lookahead
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
@@ -241,8 +242,11 @@ CLAIMS      ?= claims
 STORE_ROOT  ?= store
 CLAIMS_RESULTS_DIR        ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)))
 CLAIMS_CAUSAL_RESULTS_DIR ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal))
-AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), && $(TMMOE) store put $@ --profile $(PROFILE) \
-               --store-dir $(STORE_ROOT)/$(PROFILE))
+EXTENSION   ?= extension
+# a model run of the claims or the extension profiles is stored as soon as it finishes (baselines runs: seconds, not stored)
+STORED_PROFILES = $(CLAIMS) $(CLAIMS)-causal $(EXTENSION) $(EXTENSION)-causal
+AFTER_RUN    = $(if $(and $(filter $(STORED_PROFILES),$(PROFILE)),$(filter-out baselines_%,$(notdir $@))), \
+               && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE))
 # the model runs of the cells named in CELLS (e.g. "6s_random 6s_vehicle"); the claims compare models with
 # models, so no baselines run is made
 CELL_RUNS    = $(foreach c,$(CELLS),$(filter %_$(c)_f0.json %_$(c)_f1.json %_$(c)_f2.json,$(RUNS_TABLE1)))
@@ -277,6 +281,27 @@ claims-table: $(STAMP) ## the claims table from the runs done and stored -> resu
 	$(TMMOE) claims --profile $(CLAIMS) --results-dir $(CLAIMS_RESULTS_DIR) \
 	  --causal-results-dir $(CLAIMS_CAUSAL_RESULTS_DIR) --quiet
 	@cat $(CLAIMS_RESULTS_DIR)/claims.md
+
+# ---------------------------------------------------------------- the extension (not the paper's)
+# tmmoe-cv and lstm-cv (docs/extension.md): the paper's networks with a linear path from the last observed
+# step, under the fast protocol on both processings, each model run stored in store/PROFILE/ as it
+# finishes (restored before anything trains); their goal is decided against ridge and the paper's models
+# of the fast Table 1s (made first if missing), window by window.
+EXTENSION_PAPER = $(PAPER_RUNS_$(PROFILE))
+.PHONY: extension extension-table
+extension: ## the extension models (not the paper's) on both processings -> results/extension*/table1.md, goal.md
+	@$(MAKE) --no-print-directory extension-table PROFILE=$(EXTENSION)
+	@$(MAKE) --no-print-directory extension-table PROFILE=$(EXTENSION)-causal
+
+# one processing: the stored runs restored, Table 1 of the extension profile, the fast Table 1 it pairs with, the goal
+extension-table: $(STAMP)
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
+	@$(MAKE) --no-print-directory table1 PROFILE=$(PROFILE)
+	@$(MAKE) --no-print-directory table1 PROFILE=$(EXTENSION_PAPER)
+	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) \
+	  --paper-results-dir $(word 2,$(SURROGATE_DIRS_$(EXTENSION_PAPER)))
+	@cat $(RESULTS_DIR)/goal.md
 
 # What the inputs' look-ahead is worth, per model: PROFILE's Table 1 against its causal twin's
 # (replication/experiments/lookahead.py), from both tables' saved predictions; never trains.

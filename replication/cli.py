@@ -29,7 +29,7 @@ from replication.serving import predict
 from replication.tools import bench, equivalence, fresh_clone, readme
 from replication.data import lane_outlines, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, claims, diagnosis, lookahead, run, tables
+from replication.experiments import baselines, claims, diagnosis, goal, lookahead, run, tables
 from replication.scheduling import engine, status, store, verify
 from replication.plots import convergence, make_figures
 from replication.processing import pipeline
@@ -59,6 +59,8 @@ COMMANDS: dict[str, Command] = {
                       "collect run results into Table 2"),
     "claims": Command(claims.configure_parser, claims.command,
                       "the paper's claims on three models per cell, with a two-level bootstrap (make claims)"),
+    "extension": Command(goal.configure_parser, goal.command,
+                         "whether the extension models (not the paper's) reach their goal against ridge and TMMOE"),
     "store": Command(store.configure_parser, store.command,
                      "keep finished runs in the repository (store/PROFILE/) and restore them"),
     "lookahead": Command(lookahead.configure_parser, lookahead.command,

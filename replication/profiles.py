@@ -23,11 +23,13 @@ import os
 import sys
 from pathlib import Path
 
-from replication import config, paper
+from replication import config, extension, paper
 from replication.data import formats
 from replication.errors import InputError
 
 MODELS: tuple[str, ...] = ("tmmoe", "lstm")
+EXTENSION_MODELS: tuple[str, ...] = tuple(extension.EXTENSIONS)  # not the paper's (replication/extension.py)
+ALL_MODELS: tuple[str, ...] = MODELS + EXTENSION_MODELS
 SPLITS: tuple[str, ...] = ("random", "vehicle")
 DROPS: tuple[str, ...] = ("coupling", "conflict")  # Table 2 feature groups
 
@@ -88,6 +90,9 @@ class Profile:
         sim_minutes: minutes of the SUMO surrogate that ``make data`` simulates for this profile.
         cells: the ``(D, split)`` pairs that are run; ``None``: every D of ``durations`` on every
             split of ``splits`` (then left out of :meth:`as_dict`, as before the field existed).
+        trailing_fits: the baselines runs add the trailing-fit kinematic baselines
+            (``constant_velocity_fit``, ``constant_acceleration_fit``; docs/extension.md); left out
+            of :meth:`as_dict` when off, as before the field existed.
     """
 
     name: str
@@ -116,6 +121,7 @@ class Profile:
     log_sigma_scale: float = 100.0
     inputs: str = "paper"
     cells: tuple[tuple[int, str], ...] | None = None
+    trailing_fits: bool = False
 
     @property
     def cell_ids(self) -> tuple[tuple[int, str], ...]:
@@ -141,6 +147,8 @@ class Profile:
             del d["cells"]
         else:
             d["cells"] = [list(c) for c in self.cells]
+        if not self.trailing_fits:
+            del d["trailing_fits"]
         return d
 
 
@@ -254,6 +262,24 @@ CLAIMS_SMOKE = dataclasses.replace(
 """The claims machinery at toy size, used by the tests: ``smoke``'s data and models, both
 folds of its 2-fold partition at D = 6 s on both splits, stored in ``STORE_DIR``."""
 
+EXTENSION = dataclasses.replace(
+    FAST, name="extension", models=EXTENSION_MODELS, table2_splits=(), trailing_fits=True)
+"""The extension models (not the paper's; docs/extension.md) under ``fast``'s protocol: the same
+partitions, window selection, training and test windows as the ``fast`` Table 1, so that their rows
+pair with its runs window by window (:data:`PAPER_RUNS_OF`). Its baselines add the trailing-fit
+kinematic baselines.
+
+    make extension                 # results/extension/ and results/extension-causal/, stored in store/
+"""
+
+EXTENSION_SMOKE = dataclasses.replace(
+    SMOKE, name="extension-smoke", models=EXTENSION_MODELS, table2_splits=(), trailing_fits=True)
+"""The extension's machinery at toy size, used by the tests (``smoke``'s data, models and partitions)."""
+
+PAPER_RUNS_OF = {EXTENSION.name: FAST.name, EXTENSION_SMOKE.name: SMOKE.name}
+"""An extension profile -> the profile whose runs of the paper's models its comparisons pair with
+(same protocol, same test windows); the causal twins pair with the causal twins."""
+
 CAUSAL_SUFFIX = "-causal"
 
 
@@ -265,7 +291,8 @@ def causal(profile: Profile) -> Profile:
     return dataclasses.replace(profile, name=profile.name + CAUSAL_SUFFIX, inputs="causal")
 
 
-PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER, CLAIMS, CLAIMS_SMOKE)
+PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER, CLAIMS, CLAIMS_SMOKE,
+                                                        EXTENSION, EXTENSION_SMOKE)
                                  for p in (base, causal(base))}
 PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
     causal(CLAIMS), cells=((6, "vehicle"),))  # the causal claims cell: D = 6 s, vehicle split
@@ -299,7 +326,8 @@ def default_dirs(profile: Profile, source: str | None = None) -> dict[str, Path]
                              hint=f"use one of {', '.join(REAL_SOURCES)}")
         return {"data": Path("data") / source, "results": Path("results") / source / sub,
                 "figures": Path("figures") / source / sub}
-    return {"data": Path("data/smoke") if base in (SMOKE.name, CLAIMS_SMOKE.name) else Path("data"),
+    return {"data": Path("data/smoke") if base in (SMOKE.name, CLAIMS_SMOKE.name, EXTENSION_SMOKE.name)
+            else Path("data"),
             "results": Path("results") / sub, "figures": Path("figures") / sub}
 
 
@@ -348,6 +376,9 @@ def make_fragment() -> str:
         "RESULTS_DIR ?= $(word 2,$(PROFILE_DIRS))",
         "FIGURES_DIR ?= $(word 3,$(PROFILE_DIRS))",
         "SIM_MINUTES ?= $(word 4,$(PROFILE_DIRS))",
+        "# the profile whose runs of the paper's models an extension profile pairs with",
+        *(f"PAPER_RUNS_{name} := {paper_runs_profile(PROFILES[name]).name}" for name in PROFILES
+          if name.removesuffix(CAUSAL_SUFFIX) in PAPER_RUNS_OF),
     ]) + "\n"
 
 
@@ -358,6 +389,15 @@ def get_profile(name: str) -> Profile:
     except KeyError:
         raise InputError(f"unknown profile '{name}'", column="--profile",
                          hint=f"use one of: {', '.join(PROFILES)}") from None
+
+
+def paper_runs_profile(profile: Profile) -> Profile:
+    """The profile whose runs of the paper's models an extension profile pairs with (:data:`PAPER_RUNS_OF`)."""
+    base = profile.name.removesuffix(CAUSAL_SUFFIX)
+    if base not in PAPER_RUNS_OF:
+        raise InputError(f"profile '{profile.name}' has no paper runs to pair with", column="--profile",
+                         hint=f"use one of: {', '.join(n for n in PROFILES if n.removesuffix(CAUSAL_SUFFIX) in PAPER_RUNS_OF)}")
+    return PROFILES[PAPER_RUNS_OF[base] + profile.name[len(base):]]
 
 
 if __name__ == "__main__":

@@ -20,6 +20,20 @@ Every trajectory baseline sees only the window; the window's features are
 those the deep models see (the paper's offline smoothing, so their last
 steps carry its look-ahead; docs/deviations.md).
 
+Profiles with ``trailing_fits`` (the extension's, docs/extension.md) add two
+trajectory baselines whose kinematics come from a trailing least-squares fit
+of the window's own positions instead of the velocity and acceleration
+features (on causal inputs those are one- and two-step backward differences,
+and the second difference of 10 Hz positions is noise-dominated):
+
+* ``constant_velocity_fit``: a line through the last ``n`` positions, its
+  slope extrapolated from the last observed position;
+* ``constant_acceleration_fit``: a parabola through the last ``n``
+  positions, its velocity and acceleration at the last step extrapolated.
+
+``n`` is chosen per task on the fitting part (:data:`FIT_LENGTHS`), never on
+the test windows.
+
 Intention:
 
 * ``majority``: the most frequent class of the fitting part, always;
@@ -58,6 +72,10 @@ from replication.experiments.normalise import Standardiser
 from replication.scheduling.plan import RunFiles
 
 TRAJECTORY_BASELINES = ("constant_velocity", "constant_acceleration", "ridge", "kalman_cv", "kalman_ca")
+FIT_BASELINES = {"constant_velocity_fit": 1, "constant_acceleration_fit": 2}
+"""The trailing-fit baselines (profiles with ``trailing_fits``) and their polynomial degree."""
+FIT_LENGTHS = (3, 5, 10, 15, 20, 30)
+"""Trailing window lengths (10 Hz steps, 0.3 ... 3 s) a fit may use; the fitting part picks one per task."""
 LONGITUDINAL_BASELINES = ("idm",)
 INTENT_BASELINES = ("majority", "logistic_regression")
 
@@ -135,13 +153,50 @@ def constant_acceleration(v: np.ndarray, a: np.ndarray) -> np.ndarray:
     return (np.outer(v, t) + 0.5 * np.outer(a, t ** 2)).astype(np.float32)
 
 
+def trailing_fit_weights(n: int, degree: int) -> np.ndarray:
+    """(degree, n): the least-squares velocity (row 0) and acceleration (row 1, degree 2) at the last of
+    ``n`` positions 0.1 s apart, as weights of those positions (oldest first)."""
+    tau = (np.arange(n) - (n - 1)) / config.STEP_HZ          # the last position at tau = 0
+    vander = np.vander(tau, degree + 1, increasing=True)    # columns 1, tau, tau^2
+    coef = np.linalg.pinv(vander)                           # Shape: (degree + 1, n)
+    return coef[1:] * np.array([1.0, 2.0])[:degree, None]   # d/dtau and d^2/dtau^2 at tau = 0
+
+
+def trailing_fit(positions: np.ndarray, n: int, degree: int) -> np.ndarray:
+    """(N, T) positions -> (N, 30) displacement from the last one, from the fit of its last ``n``."""
+    w = trailing_fit_weights(n, degree)
+    kin = positions[:, -n:].astype(np.float64) @ w.T        # Shape: (N, degree): v (and a) at the last step
+    v, a = kin[:, 0], (kin[:, 1] if degree > 1 else np.zeros(len(kin)))
+    return constant_acceleration(v, a)
+
+
+def fit_baselines(fit: dataset.Samples, test: dataset.Samples) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    """The trailing-fit baselines: ``{<name>_lon, <name>_lat}`` (N, 30) m on ``test``, and per baseline
+    the trailing length each task uses (``{"lon": n, "lat": n}``), chosen by RMSE on ``fit``."""
+    cols = _columns(fit, POSITION_FEATURES, "trailing-fit baselines")
+    lengths = [n for n in FIT_LENGTHS if n <= fit.X.shape[1]]
+    out, chosen = {}, {}
+    for name, degree in FIT_BASELINES.items():
+        chosen[name] = {}
+        for task, c in cols.items():
+            truth = fit.y_lon if task == "lon" else fit.y_lat
+            ok = [n for n in lengths if n > degree]
+            rmse = [float(np.sqrt(np.mean((trailing_fit(fit.X[:, :, c], n, degree) - truth) ** 2))) for n in ok]
+            n = ok[int(np.argmin(rmse))]
+            chosen[name][task] = n
+            out[f"{name}_{task}"] = trailing_fit(test.X[:, :, c], n, degree)
+    return out, chosen
+
+
 def last_step(samples: dataset.Samples, norm: Standardiser) -> np.ndarray:
     """(N, F) standardised features at the window's last step."""
     return norm.transform_x(samples.X[:, -1:, :])[:, 0, :]
 
 
-def predict_baselines(samples: dataset.Samples, part: dataset.Partition) -> dict[str, np.ndarray]:
-    """Fit the learned baselines on ``part.fit``; predictions of all on ``part.test``.
+def predict_baselines(samples: dataset.Samples, part: dataset.Partition,
+                      trailing_fits: bool = False) -> dict[str, np.ndarray]:
+    """Fit the learned baselines on ``part.fit``; predictions of all on ``part.test``
+    (with ``trailing_fits``, the :data:`FIT_BASELINES` too, and ``fit_lengths``: their chosen lengths).
 
     Returns:
         ``{"<baseline>_lon", "<baseline>_lat"}`` (N, 30) metres for the
@@ -165,6 +220,11 @@ def predict_baselines(samples: dataset.Samples, part: dataset.Partition) -> dict
     out["ridge_lon"], out["ridge_lat"] = pred[:, :h], pred[:, h:]
     out.update(kalman_predictions(fit, test))
     out.update(idm_predictions(fit, test))
+    if trailing_fits:
+        fitted, lengths = fit_baselines(fit, test)
+        out.update(fitted)
+        # Shape: (len(FIT_BASELINES), 2): the trailing length of each baseline's lon and lat
+        out["fit_lengths"] = np.array([[lengths[n]["lon"], lengths[n]["lat"]] for n in FIT_BASELINES], np.int64)
 
     n_classes = len(config.INTENT_CLASSES)
     majority = int(np.bincount(fit.y_intent, minlength=n_classes).argmax())
@@ -193,8 +253,11 @@ def evaluate_baselines(samples: dataset.Samples, part: dataset.Partition,
     """
     test = samples.take(part.test)
     pred = predict_baselines(samples, part) if predictions is None else predictions
+    trajectory = TRAJECTORY_BASELINES + (tuple(FIT_BASELINES) if "fit_lengths" in pred else ())
     out = {name: metrics.evaluate(y_lon=test.y_lon, lon=pred[f"{name}_lon"], y_lat=test.y_lat,
-                                  lat=pred[f"{name}_lat"]) for name in TRAJECTORY_BASELINES}
+                                  lat=pred[f"{name}_lat"]) for name in trajectory}
+    for i, name in enumerate(FIT_BASELINES if "fit_lengths" in pred else ()):
+        out[name]["trailing_steps"] = {"lon": int(pred["fit_lengths"][i, 0]), "lat": int(pred["fit_lengths"][i, 1])}
     out.update({name: metrics.evaluate(y_lon=test.y_lon, lon=pred[f"{name}_lon"]) for name in LONGITUDINAL_BASELINES})
     for name in INTENT_BASELINES:
         out[name] = metrics.evaluate(y_intent=test.y_intent, prob=pred[f"{name}_prob"])
@@ -248,7 +311,7 @@ def evaluate_and_write(profile: Profile, duration: int, split: str, fold: int, *
     test, val = samples.take(part.test), samples.take(part.val)
     events = datafiles.load_events(data_dir)
     timing = datafiles.lane_change_timing(test, events)
-    pred = predict_baselines(samples, part)
+    pred = predict_baselines(samples, part, trailing_fits=profile.trailing_fits)
     io.write_npz(RunFiles.of(out).predictions, sample_index=test.index,
                  recording=test.recording, car_id=test.car_id, t_end=test.t_end,
                  intent_true=test.y_intent, lon_true=test.y_lon, lat_true=test.y_lat,

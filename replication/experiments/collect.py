@@ -29,6 +29,21 @@ TASK_METRICS = (("intent", "acc"), ("lon", "rmse"), ("lon", "mae"), ("lat", "rms
 BASELINE_TASKS = {"constant_velocity": ("lon", "lat"), "constant_acceleration": ("lon", "lat"),
                   "ridge": ("lon", "lat"), "kalman_cv": ("lon", "lat"), "kalman_ca": ("lon", "lat"),
                   "idm": ("lon",), "majority": ("intent",), "logistic_regression": ("intent",)}
+FIT_BASELINE_TASKS = {"constant_velocity_fit": ("lon", "lat"), "constant_acceleration_fit": ("lon", "lat")}
+"""The trailing-fit baselines of profiles with ``trailing_fits`` (:mod:`.baselines`)."""
+
+
+def baseline_tasks(profile: profiles.Profile) -> dict[str, tuple[str, ...]]:
+    """The baselines of the profile's tables and their tasks, in table order."""
+    if not profile.trailing_fits:
+        return BASELINE_TASKS
+    out = {}
+    for name, tasks in BASELINE_TASKS.items():
+        out[name] = tasks
+        fitted = f"{name}_fit"          # each trailing fit beside the baseline it mends
+        if fitted in FIT_BASELINE_TASKS:
+            out[fitted] = FIT_BASELINE_TASKS[fitted]
+    return out
 
 
 def higher_is_better(metric: str) -> bool:
@@ -213,7 +228,7 @@ def table1_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bo
                     continue
                 folds = [model_values(runs[s.name]) for s in specs]
                 per_model[model] = {key: summarise([f.get(key) for f in folds]) for key in folds[0]}
-            for name, tasks in BASELINE_TASKS.items():
+            for name, tasks in baseline_tasks(profile).items():
                 specs = baseline_specs(profile, d, split)
                 cells[name] = (specs, name)
                 if any(s.name not in base for s in specs):
@@ -269,6 +284,8 @@ def claims_frame(profile: profiles.Profile, results_dir: Path, allow_missing: bo
             pairs += [(f"TMMOE vs LSTM at {d} s", ("tmmoe", d), ("lstm", d)) for d in profile.durations]
         if 6 in profile.durations and "tmmoe" in profile.models:
             pairs += [(f"TMMOE 6 s vs {d} s", ("tmmoe", 6), ("tmmoe", d)) for d in profile.durations if d != 6]
+        if {"tmmoe-cv", "lstm-cv"} <= set(profile.models):     # the same comparison within the extension
+            pairs += [(f"TMMOE-CV vs LSTM-CV at {d} s", ("tmmoe-cv", d), ("lstm-cv", d)) for d in profile.durations]
         for claim, (ma, da), (mb, db) in pairs:
             if allow_missing and not all(s.path(results_dir).exists() for s in
                                          model_specs(profile, ma, da, split) + model_specs(profile, mb, db, split)):

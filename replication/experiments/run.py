@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import config, datafiles, io, profiles, serving, versions
+from replication import config, datafiles, extension, io, profiles, serving, versions
 from replication.datafiles import Samples
 from replication.errors import InputError
 from replication.experiments import dataset, metrics
@@ -113,7 +113,11 @@ def stop_reason(on_plateau: bool, profile: Profile) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class Prepared:
-    """Step 1: the run's samples, its three parts and their standardised arrays."""
+    """Step 1: the run's samples, its three parts and their standardised arrays.
+
+    ``paths``: an extension model's kinematic path per part (``fit``, ``val``, ``test``) and task, in
+    metres (its targets are the residuals over them); empty for the paper's models.
+    """
 
     samples: Samples
     fit: Samples
@@ -123,33 +127,51 @@ class Prepared:
     xy_fit: tuple
     xy_val: tuple
     xy_test: tuple
+    paths: dict = dataclasses.field(default_factory=dict)
 
 
 def prepare(profile: Profile, model: str, duration: int, split: str, fold: int, data_dir: str | Path,
             drop: str | None = None) -> Prepared:
     """Load and partition the samples (:func:`replication.experiments.dataset.prepare`), then standardise
-    them with statistics of the fitting part only."""
-    if model not in profiles.MODELS:
-        raise InputError(f"unknown model '{model}'", column="--model", hint="use tmmoe or lstm")
+    them with statistics of the fitting part only (an extension model's targets: the residuals over its path)."""
+    if model not in profiles.ALL_MODELS:
+        raise InputError(f"unknown model '{model}'", column="--model",
+                         hint=f"use one of {', '.join(profiles.ALL_MODELS)}")
     if duration not in config.INPUT_LENGTHS_S:
         raise InputError(f"duration {duration} s is not one of {config.INPUT_LENGTHS_S}", column="--duration")
     samples, part = dataset.prepare(data_dir, duration, profile, split, fold, drop)
     fit, val, test = (samples.take(p) for p in (part.fit, part.val, part.test))
-    norm = Standardiser.fit(fit.X, fit.y_lon, fit.y_lat)
+    ext = extension.EXTENSIONS.get(model)
+    paths = {} if ext is None else {name: ext.extrapolations(s.X, samples.feature_names, samples.path)
+                                    for name, s in (("fit", fit), ("val", val), ("test", test))}
 
-    def xy(s):
-        return norm.transform_x(s.X), {"intent": s.y_intent, "lon": norm.transform_target("lon", s.y_lon),
-                                       "lat": norm.transform_target("lat", s.y_lat)}
+    def target(name, s, task):
+        y = s.y_lon if task == "lon" else s.y_lat
+        return y - paths[name][task] if task in paths.get(name, {}) else y
 
-    return Prepared(samples, fit, val, test, norm, xy(fit), xy(val), xy(test))
+    norm = Standardiser.fit(fit.X, target("fit", fit, "lon"), target("fit", fit, "lat"))
+
+    def xy(name, s):
+        return norm.transform_x(s.X), {"intent": s.y_intent,
+                                       "lon": norm.transform_target("lon", target(name, s, "lon")),
+                                       "lat": norm.transform_target("lat", target(name, s, "lat"))}
+
+    return Prepared(samples, fit, val, test, norm, xy("fit", fit), xy("val", val), xy("test", test), paths)
+
+
+def network_of(model: str) -> str:
+    """The paper's network a model trains: itself, or an extension model's base (``tmmoe-cv`` -> ``tmmoe``)."""
+    ext = extension.EXTENSIONS.get(model)
+    return model if ext is None else ext.base
 
 
 def build(profile: Profile, model: str, example: np.ndarray):
     """Step 2: the network and its trainer (eq. 16's loss), built on ``example`` (one standardised
-    window), with Adam's slots created."""
+    window), with Adam's slots created. An extension model trains its base network (its residual)."""
     from replication import models
 
     input_shape = example.shape[1:]
+    model = network_of(model)
     if model == "tmmoe":
         net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
     else:
@@ -201,17 +223,22 @@ def evaluate(net, data: Prepared, batch_size: int) -> dict:
     forward = serving.compiled_call(net)
     norm = data.norm
 
-    def predict(x, s):
+    def predict(x, s, name):
         batches = [forward(np.asarray(x[i:i + batch_size], np.float32)) for i in range(0, len(x), batch_size)]
         p = {task: np.concatenate([b[task].numpy() for b in batches]) for task in batches[0]}
         lon, lat = norm.inverse_target("lon", p["lon"]), norm.inverse_target("lat", p["lat"])
+        path = data.paths.get(name, {})
+        if path:    # an extension model: its residual plus its kinematic path, as its saved model adds them
+            lon, lat = (m + path[task] if task in path else m for task, m in (("lon", lon), ("lat", lat)))
         return np.asarray(p["intent"], np.float32), lon, lat, metrics.evaluate(
             y_intent=s.y_intent, prob=p["intent"], y_lon=s.y_lon, lon=lon, y_lat=s.y_lat, lat=lat)
 
-    return {"test": predict(data.xy_test[0], data.test), "validation": predict(data.xy_val[0], data.val)}
+    return {"test": predict(data.xy_test[0], data.test, "test"),
+            "validation": predict(data.xy_val[0], data.val, "val")}
 
 
-def write(files: RunFiles, net, data: Prepared, predicted: dict, log, data_dir: str | Path) -> None:
+def write(files: RunFiles, net, data: Prepared, predicted: dict, log, data_dir: str | Path,
+          model: str | None = None) -> None:
     """Step 5: the run's model (raw windows in, metres out), test predictions and history.
 
     The reported predictions come from the trained network on the standardised windows; the saved
@@ -224,8 +251,10 @@ def write(files: RunFiles, net, data: Prepared, predicted: dict, log, data_dir: 
     test, val = data.test, data.val
     events = datafiles.load_events(data_dir)
     lc_class, time_to_lce = datafiles.lane_change_timing(test, events)
+    ext = extension.EXTENSIONS.get(model)
+    paths = None if ext is None else ext.feature_indices(data.samples.feature_names, data.samples.path)
     with io.atomic_path(files.model) as tmp:
-        models.scaled_predictor(net, data.norm, data.samples.feature_names).save(tmp)
+        models.scaled_predictor(net, data.norm, data.samples.feature_names, kinematic_paths=paths).save(tmp)
     io.write_npz(files.predictions, sample_index=test.index, recording=test.recording,
                  car_id=test.car_id, t_end=test.t_end, intent_true=test.y_intent, intent_prob=prob,
                  lon_true=test.y_lon, lon_pred=lon, lat_true=test.y_lat, lat_pred=lat,
@@ -268,7 +297,8 @@ def train_and_evaluate(profile: Profile, model: str, duration: int, split: str, 
 
     Args:
         profile: the protocol (:mod:`replication.profiles`).
-        model: ``tmmoe`` or ``lstm``. duration: D in s (3, 6 or 9). split: ``random`` or ``vehicle``.
+        model: ``tmmoe`` or ``lstm``, or an extension model (``tmmoe-cv``, ``lstm-cv``).
+        duration: D in s (3, 6 or 9). split: ``random`` or ``vehicle``.
         fold: the fold of the training part. drop: a feature group removed (Table 2), or ``None``.
         out: the result file ``X.json`` (not written here; its siblings are).
         data_dir: the folder of ``samples_{D}s.npz``. verbose: Keras' own progress output (0, 1, 2).
@@ -283,11 +313,12 @@ def train_and_evaluate(profile: Profile, model: str, duration: int, split: str, 
     import tensorflow as tf
 
     set_threads(tf, profile.threads)
-    seed = config.set_global_seed(run_seed(model, duration, split, fold, drop))
+    # an extension model starts from its base network's seed: the same initial weights and batches
+    seed = config.set_global_seed(run_seed(network_of(model), duration, split, fold, drop))
     net, trainer = build(profile, model, data.xy_fit[0][:1])
     log, weights = fit(trainer, data, profile, files, verbose)
     predicted = evaluate(net, data, profile.batch_size)
-    write(files, net, data, predicted, log, data_dir)
+    write(files, net, data, predicted, log, data_dir, model)
     spec = {"name": files.result.stem, "model": model, "duration": duration, "split": split, "fold": fold,
             "drop": drop}
     return result_of(profile, spec, seed, data, log, weights, predicted), log.epoch_seconds
@@ -295,7 +326,8 @@ def train_and_evaluate(profile: Profile, model: str, duration: int, split: str, 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="fast", help="smoke, fast or paper (default fast)")
-    parser.add_argument("--model", required=True, choices=profiles.MODELS)
+    parser.add_argument("--model", required=True, choices=profiles.ALL_MODELS,
+                        help="tmmoe or lstm (the paper's), tmmoe-cv or lstm-cv (the extension, docs/extension.md)")
     parser.add_argument("--duration", type=int, required=True, help="input length D in s (3, 6 or 9)")
     parser.add_argument("--split", required=True, choices=profiles.SPLITS)
     parser.add_argument("--fold", type=int, required=True)

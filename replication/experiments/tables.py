@@ -21,10 +21,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication import config, io, profiles, versions
+from replication import config, extension, io, profiles, versions
 from replication.errors import InputError
-from replication.experiments.collect import (BASELINE_TASKS, TASK_METRICS, RunPredictions, claims_frame, is_missing,
-                                             table1_frame, table2_frame, write_timings)
+from replication.experiments.collect import (BASELINE_TASKS, TASK_METRICS, RunPredictions, baseline_tasks, claims_frame,
+                                             is_missing, table1_frame, table2_frame, write_timings)
 from replication.experiments.provenance import provenance_note
 from replication.scheduling import plan
 
@@ -39,7 +39,11 @@ MODEL_LABEL = {"tmmoe": "TMMOE", "lstm": "LSTM", "constant_velocity": "Constant 
                "constant_acceleration": "Constant acceleration", "ridge": "Ridge (last step)",
                "kalman_cv": "Kalman filter, constant velocity", "kalman_ca": "Kalman filter, constant acceleration",
                "idm": "IDM car following", "majority": "Majority class",
-               "logistic_regression": "Logistic regression (last step)"}
+               "logistic_regression": "Logistic regression (last step)",
+               # not the paper's (docs/extension.md)
+               **{m: e.label for m, e in extension.EXTENSIONS.items()},
+               "constant_velocity_fit": "Constant velocity, trailing fit",
+               "constant_acceleration_fit": "Constant acceleration, trailing fit"}
 
 
 ALARM_BASELINES = ("logistic_regression",)
@@ -131,7 +135,10 @@ def training_notes(runs: dict[str, dict], specs: list[plan.RunSpec]) -> list[str
 
 def table1_markdown(frame: pd.DataFrame, profile: profiles.Profile, notes: list[str] = ()) -> str:
     durations = profile.durations
-    lines = [f"# Table 1: model performance comparison (profile `{profile.name}`)", "", _protocol_note(profile), ""]
+    title = f"# Table 1: model performance comparison (profile `{profile.name}`)"
+    if set(profile.models) & set(profiles.EXTENSION_MODELS):
+        title += ", with the extension models (not the paper's; docs/extension.md)"
+    lines = [title, "", _protocol_note(profile), ""]
     if notes:
         lines += list(notes) + [""]
     header = "| Model | Task | " + " | ".join(f"{d} s {METRIC_LABEL[m]}" for d in durations
@@ -140,8 +147,9 @@ def table1_markdown(frame: pd.DataFrame, profile: profiles.Profile, notes: list[
         f = frame[frame.split == split]
         lines += [f"## {SPLIT_LABEL[split].capitalize()}", "", header,
                   "|" + "---|" * (2 + 3 * len(durations))]
-        for model in list(profile.models) + list(BASELINE_TASKS):
-            tasks = ("intent", "lon", "lat") if model in profile.models else BASELINE_TASKS[model]
+        rows = baseline_tasks(profile)
+        for model in list(profile.models) + list(rows):
+            tasks = ("intent", "lon", "lat") if model in profile.models else rows[model]
             for i, task in enumerate(tasks):
                 cells = []
                 for d in durations:
@@ -183,7 +191,8 @@ def intention_markdown(f: pd.DataFrame, profile: profiles.Profile) -> list[str]:
 
 
 def claims_markdown(claims: pd.DataFrame, profile: profiles.Profile) -> str:
-    lines = ["## The paper's claims on this data", "",
+    extension_only = not set(profile.models) & set(profiles.MODELS)
+    lines = ["## The paper's comparison within the extension" if extension_only else "## The paper's claims on this data", "",
              "Paired bootstrap over the test vehicles both runs hold "
              f"({profile.bootstrap} resamples): better / worse when the 95 % interval of the difference "
              "(first minus second) excludes 0, else not resolved.", ""]
@@ -244,11 +253,11 @@ def configure_parser(parser: argparse.ArgumentParser, table: str = "table1") -> 
                              "instead of an error; writes no file")
 
 
-TRAJECTORY_SOURCES = {"tmmoe": "model", "lstm": "model",
-                      **{m: "baselines" for m, t in BASELINE_TASKS.items() if "lon" in t}}
+DEEP_MODELS = {m: "model" for m in profiles.ALL_MODELS}
+TRAJECTORY_SOURCES = {**DEEP_MODELS, **{m: "baselines" for m, t in BASELINE_TASKS.items() if "lon" in t}}
 
 
-INTENT_SOURCES = {"tmmoe": "model", "lstm": "model", **{m: "baselines" for m in ALARM_BASELINES}}
+INTENT_SOURCES = {**DEEP_MODELS, **{m: "baselines" for m in ALARM_BASELINES}}
 
 
 def evaluation_tables(profile: profiles.Profile, results_dir: Path, data_dir: Path, notes: list[str],
@@ -256,7 +265,8 @@ def evaluation_tables(profile: profiles.Profile, results_dir: Path, data_dir: Pa
     """The field's evaluation beside Table 1 (:mod:`.horizons`, :mod:`.anticipation`): file name -> content."""
     from replication.experiments import anticipation, horizons
 
-    models = {m: k for m, k in TRAJECTORY_SOURCES.items() if k == "baselines" or m in profile.models}
+    sources = {**DEEP_MODELS, **{m: "baselines" for m, t in baseline_tasks(profile).items() if "lon" in t}}
+    models = {m: k for m, k in sources.items() if k == "baselines" or m in profile.models}
     preds = RunPredictions(results_dir) if preds is None else preds
     per_horizon = horizons.horizons_frame(profile, results_dir, models, preds)
     intent = {m: k for m, k in INTENT_SOURCES.items() if k == "baselines" or m in profile.models}

@@ -6,6 +6,10 @@
     model.predict(X)                        # {"intent", "lon", "lat"}
     model.save("tmmoe.keras"); keras.saving.load_model("tmmoe.keras")
 
+Beside them, not the paper's: the extension models ``tmmoe-cv`` and ``lstm-cv``
+(:mod:`replication.extension`, :mod:`.kinematic`), the same networks trained on the
+residual over a constant-velocity path that the saved model adds back.
+
 Importing this package registers every custom layer (and keras-tcn's ``TCN``)
 for ``keras.saving.load_model``.
 """
@@ -17,6 +21,7 @@ import tcn  # noqa: F401  (registers keras-tcn's TCN for deserialization)
 from replication.models.experts import StackExperts, expert_block
 from replication.models.gates import gate_block
 from replication.models.heads import TASKS, task_heads
+from replication.models.kinematic import KinematicPath
 from replication.models.loss import UncertaintyLoss
 from replication.models.lstm import LSTMBaseline, build_lstm
 from replication.models.mixing import ExpertMixture
@@ -26,7 +31,7 @@ from replication.models.trainer import HISTORY_KEYS, UncertaintyTrainer, make_tr
 
 __all__ = [
     "build_tmmoe", "build_lstm", "make_trainer",
-    "TMMOE", "LSTMBaseline", "UncertaintyTrainer", "UncertaintyLoss",
+    "TMMOE", "LSTMBaseline", "KinematicPath", "UncertaintyTrainer", "UncertaintyLoss",
     "ExpertMixture", "StackExperts", "ScaledPredictor", "Standardise", "Unstandardise", "scaled_predictor",
     "expert_block", "gate_block", "task_heads",
     "tcn_dilations", "tcn_receptive_field",

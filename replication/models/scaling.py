@@ -23,6 +23,7 @@ import numpy as np
 from keras import ops
 
 from replication.models.heads import TASKS
+from replication.models.kinematic import KinematicPath
 
 REGRESSION_TASKS: tuple[str, ...] = ("lon", "lat")
 
@@ -126,6 +127,10 @@ class ScaledPredictor(keras.Model):
         lon_mean, lon_std, lat_mean, lat_std: (30,) target statistics per
             horizon step.
         feature_names: the F input feature names, in order (``None``: unnamed).
+        kinematic_paths: ``{task: feature index}``: add that feature's constant-velocity
+            displacement (:class:`~replication.models.kinematic.KinematicPath`) to the task's
+            metres, the network then predicting the residual (the extension models,
+            docs/extension.md); ``None``: the paper's models.
         **kwargs: ``name``, ``trainable``.
 
     Example:
@@ -137,7 +142,8 @@ class ScaledPredictor(keras.Model):
     """
 
     def __init__(self, predictor, x_mean, x_std, lon_mean, lon_std, lat_mean, lat_std,
-                 feature_names=None, **kwargs):
+                 feature_names=None, kinematic_paths=None, **kwargs):
+
         shape = tuple(predictor.inputs[0].shape)[1:]
         window = keras.Input(shape=shape, name="raw_window")
         standard = Standardise(x_mean, x_std, name="standardise")(window)  # Shape: (batch, T, F)
@@ -148,6 +154,9 @@ class ScaledPredictor(keras.Model):
             if task in REGRESSION_TASKS:
                 mean, std = stats[task]
                 outputs[task] = Unstandardise(mean, std, name=f"metres_{task}")(out[task])  # (batch, 30) m
+                if kinematic_paths and task in kinematic_paths:
+                    path = KinematicPath(kinematic_paths[task], name=f"path_{task}")(window)  # (batch, 30) m
+                    outputs[task] = keras.layers.Add(name=f"residual_plus_path_{task}")([outputs[task], path])
             else:
                 outputs[task] = out[task]
         kwargs.setdefault("name", f"{predictor.name}_scaled")
@@ -160,6 +169,7 @@ class ScaledPredictor(keras.Model):
         self.lat_mean = _vector(lat_mean, "lat_mean")
         self.lat_std = _vector(lat_std, "lat_std")
         self.feature_names = None if feature_names is None else [str(n) for n in feature_names]
+        self.kinematic_paths = None if not kinematic_paths else {str(t): int(i) for t, i in kinematic_paths.items()}
         if self.feature_names is not None and len(self.feature_names) != shape[-1]:
             raise ValueError(f"{len(self.feature_names)} feature names for {shape[-1]} input features")
 
@@ -186,6 +196,8 @@ class ScaledPredictor(keras.Model):
             "lat_mean": list(self.lat_mean),
             "lat_std": list(self.lat_std),
             "feature_names": None if self.feature_names is None else list(self.feature_names),
+            # only the extension models have the key, so that the paper's models' configs are as before
+            **({"kinematic_paths": dict(self.kinematic_paths)} if self.kinematic_paths else {}),
         }
 
     @classmethod
@@ -195,17 +207,18 @@ class ScaledPredictor(keras.Model):
         return cls(**config)
 
 
-def scaled_predictor(predictor, standardiser, feature_names=None) -> ScaledPredictor:
+def scaled_predictor(predictor, standardiser, feature_names=None, kinematic_paths=None) -> ScaledPredictor:
     """Wrap a network trained in standard units with a run's :class:`Standardiser`.
 
     Args:
         predictor: the trained network.
         standardiser: ``replication.experiments.normalise.Standardiser`` of the run.
         feature_names: the input feature names, in order.
+        kinematic_paths: ``{task: feature index}`` of an extension model (see :class:`ScaledPredictor`).
 
     Returns:
         :class:`ScaledPredictor` sharing ``predictor``'s weights.
     """
     s = standardiser
     return ScaledPredictor(predictor, s.x_mean, s.x_std, s.lon_mean, s.lon_std, s.lat_mean, s.lat_std,
-                           feature_names=feature_names)
+                           feature_names=feature_names, kinematic_paths=kinematic_paths)

@@ -8,7 +8,7 @@ missing input is reported as what to do in a terminal, not as a CLI flag:
 
     from replication.tools import notebook
     nb = notebook.setup(needs=("samples",))
-    nb.data_dir, nb.results_dir, nb.run("tmmoe")
+    nb.data_dir, nb.results_dir, nb.run(nb.models[0])     # TMMOE's run (tmmoe-cv for an extension profile)
 
 Variables, with the defaults of ``make``: ``TMMOE_PROFILE`` (``fast``),
 ``DATA_DIR`` (``data``, ``data/smoke`` for the smoke profile), ``SOURCE_DIR``
@@ -50,8 +50,14 @@ class NotebookPaths:
     split: str
     fold: int
 
+    @property
+    def models(self) -> tuple[str, ...]:
+        """The profile's deep models: ``("tmmoe", "lstm")``, or an extension profile's
+        ``("tmmoe-cv", "lstm-cv")`` (docs/extension.md); TMMOE's first."""
+        return tuple(profiles.PROFILES[self.profile].models)
+
     def run(self, model: str, duration: int = FIGURE_DURATION) -> Path:
-        """The result file of ``model`` (``tmmoe``, ``lstm``) for the notebook's split and fold."""
+        """The result file of ``model`` (one of :attr:`models`) for the notebook's split and fold."""
         return self.results_dir / "runs" / f"{model}_{int(duration)}s_{self.split}_f{self.fold}.json"
 
     def baselines(self, duration: int = FIGURE_DURATION) -> Path:
@@ -84,7 +90,7 @@ class NotebookPaths:
                 if not path.is_file():
                     raise self._missing("the training windows", path, "data")
             if need == "runs":
-                for model in ("tmmoe", "lstm"):
+                for model in self.models:
                     if not self.run(model).is_file():
                         raise self._missing(f"the {model} run of split {self.split}, fold {self.fold}",
                                             self.run(model), "table1")

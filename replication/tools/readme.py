@@ -66,7 +66,8 @@ the package's dependencies; not the figures, the tooling, serving or scheduling.
 TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/collect.py",
               "replication/experiments/provenance.py", "replication/experiments/horizons.py",
               "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py",
-              "replication/experiments/lookahead.py", "replication/experiments/claims.py")
+              "replication/experiments/lookahead.py", "replication/experiments/claims.py",
+              "replication/experiments/goal.py")
 """Modules that only read finished runs and render tables: no run imports them."""
 ANALYSIS_ONLY = ("replication/experiments/diagnosis.py",)
 """Experiments beside the protocol (docs/diagnosis.md): no run of a table imports them."""
@@ -83,7 +84,9 @@ RUN_KIND_EXCLUDES = {
 """What each kind of producer named on a provenance line does not run: a change there leaves its outputs
 valid (the Makefile's run rules do not depend on it either; tests/test_readme.py checks each against the
 imports of its entry module in :data:`RUN_KIND_ENTRY`)."""
-OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py"}
+OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py",
+                "results/extension/goal.md": "replication/experiments/goal.py",
+                "results/extension-causal/goal.md": "replication/experiments/goal.py"}
 """Modules that render one table only (no run and no other table's rendering imports them): a change there
 is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
@@ -298,7 +301,7 @@ def check_provenance(root: Path) -> list[str]:
                 who = {"rendered at": "rendering", "experiments run at": "experiments"}.get(kind, kind)
                 problems.append(f"{source}: its {who} used uncommitted code: "
                                 "commit, regenerate, `make readme`")
-            others = tuple(m for src, m in OWN_RENDERER.items() if src != source)
+            others = tuple(dict.fromkeys(m for m in OWN_RENDERER.values() if m != OWN_RENDERER.get(source)))
             scope = RESULT_CODE + tuple(f":(exclude){p}" for p in RUN_KIND_EXCLUDES[kind] + others)
             for commit in COMMIT.findall(m["commits"]):
                 files = code_changes(root, commit, "HEAD", scope)

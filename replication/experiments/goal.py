@@ -1,0 +1,137 @@
+"""Whether the extension models reach their goal (``tmmoe extension``; docs/extension.md).
+
+    make table1 PROFILE=fast && make table1 PROFILE=extension    # the runs both sides pair
+    tmmoe extension --profile extension      # results/extension/goal.{csv,md}
+
+The goal, at every D and split: longitudinal RMSE below ridge's (on the last
+step, the best longitudinal baseline of the ``fast`` Table 1), lateral RMSE
+no worse than the paper's model the extension is built on, intention accuracy
+no worse. Each is a paired bootstrap over the test vehicles (the same test
+windows on both sides, checked): *below* means the 95 % interval of the
+difference lies under 0, *no worse* that it does not lie above 0. The
+extension's runs come from its profile, the paper's models' from the profile
+it pairs with (:data:`replication.profiles.PAPER_RUNS_OF`), ridge from the
+extension's own baselines runs (the same partition, so the same numbers as
+the paper's Table 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from replication import extension, io, profiles, versions
+from replication.errors import InputError
+from replication.experiments import bootstrap
+from replication.experiments.collect import RunPredictions, baseline_specs, model_specs
+from replication.experiments.metrics import rounded
+from replication.experiments.provenance import provenance_note
+
+CHECKS = (("lon", "rmse", "ridge", "below"), ("lon", "rmse", "paper", "below"),
+          ("lat", "rmse", "paper", "no worse"), ("intent", "acc", "paper", "no worse"))
+"""(task, metric, rival, what the goal asks): ``ridge`` is the ridge baseline, ``paper`` the paper's
+network the extension model is built on (TMMOE for ``tmmoe-cv``). Lon against the paper's model is
+reported beside the goal (what the path gains), not part of it."""
+GOAL = ((0, "below"), (2, "no worse"), (3, "no worse"))
+"""The checks of :data:`CHECKS` the goal is made of, by index."""
+
+
+def _met(verdict: str, asks: str) -> bool:
+    """``below``: resolved better; ``no worse``: not resolved worse (the verdicts of :func:`bootstrap.compare`)."""
+    return verdict == "better" if asks == "below" else verdict != "worse"
+
+
+def _same_windows(a: RunPredictions, b: RunPredictions, spec_a, spec_b) -> None:
+    x, y = a.arrays(spec_a), b.arrays(spec_b)
+    if not all(np.array_equal(x[k], y[k]) for k in ("recording", "car_id", "t_end")):
+        raise InputError(f"{spec_a.name} and {spec_b.name} were tested on different windows",
+                         path=b.results_dir / "runs" / f"{spec_b.name}.json", column="sample_index",
+                         hint="make both profiles' runs from the same `make data`")
+
+
+def goal_frame(profile: profiles.Profile, results_dir: Path, paper: profiles.Profile,
+               paper_dir: Path) -> tuple[pd.DataFrame, dict]:
+    """One row per (split, D, extension model, check) and the runs read (for the provenance line)."""
+    ext_preds, paper_preds = RunPredictions(results_dir), RunPredictions(paper_dir)
+    rows, runs = [], {}
+    for split in profile.splits:
+        for d in profile.durations:
+            if (d, split) not in profile.cell_ids:
+                continue
+            base = baseline_specs(profile, d, split)
+            runs.update(ext_preds.runs(base, profile))
+            for model in profile.models:
+                ext = extension.EXTENSIONS[model]
+                mine, theirs = model_specs(profile, model, d, split), model_specs(paper, ext.base, d, split)
+                runs.update(ext_preds.runs(mine, profile))
+                runs.update(paper_preds.runs(theirs, paper))
+                for a, b, c in zip(mine, theirs, base):
+                    _same_windows(ext_preds, paper_preds, a, b)
+                    _same_windows(ext_preds, ext_preds, a, c)
+                for task, metric, rival, asks in CHECKS:
+                    other = ext_preds.cell(base, task, "ridge") if rival == "ridge" else paper_preds.cell(theirs, task)
+                    c = bootstrap.compare(ext_preds.cell(mine, task), other, metric, profile.bootstrap,
+                                          ("goal", split, d, model, task, rival))
+                    rows.append({"split": split, "duration_s": d, "model": model, "task": task, "metric": metric,
+                                 "rival": "ridge" if rival == "ridge" else ext.base, "asks": asks,
+                                 "a": rounded(c["a"]), "b": rounded(c["b"]), "diff": rounded(c["diff"]),
+                                 "lo": rounded(c["lo"]), "hi": rounded(c["hi"]), "verdict": c["verdict"],
+                                 "met": _met(c["verdict"], asks)})
+    return pd.DataFrame(rows), runs
+
+
+def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profiles.Profile, notes: list[str]) -> str:
+    inputs = "causal inputs" if profile.inputs == "causal" else "the paper's processing"
+    lines = [f"# The extension's goal (profile `{profile.name}` against `{paper.name}`, {inputs})", "",
+             *notes, "",
+             "The extension models are not the paper's (docs/extension.md). Goal at each D and split: "
+             "longitudinal RMSE below ridge's (last step), lateral RMSE and intention accuracy no worse than "
+             "the paper's model the extension is built on. Paired bootstrap over the test vehicles "
+             f"({profile.bootstrap} resamples), extension minus rival with its 95 % interval: below / better "
+             "when the interval excludes 0 on the extension's side, no worse unless it excludes 0 on the "
+             "other. Lon vs the paper's model: what the linear path gains (not part of the goal).", "",
+             "| D | Split | Model | Lon RMSE vs ridge | Lon RMSE vs the paper's | Lat RMSE vs the paper's "
+             "| Acc vs the paper's | Goal |", "|---|---|---|---|---|---|---|---|"]
+    for (split, d, model), g in frame.groupby(["split", "duration_s", "model"], sort=False):
+        cells = []
+        for task, metric, rival, asks in CHECKS:
+            r = g[(g.task == task) & (g.rival == ("ridge" if rival == "ridge" else extension.EXTENSIONS[model].base))]
+            r = r.iloc[0]
+            cells.append(f"{r.a:.4f} vs {r.b:.4f}, {r['diff']:+.4f} [{r.lo:+.4f}, {r.hi:+.4f}] {r.verdict}")
+        met = all(g.iloc[i].met for i, _ in GOAL)
+        lines.append(f"| {d} s | {split} | {extension.EXTENSIONS[model].label} | " + " | ".join(cells)
+                     + f" | {'holds' if met else 'not met'} |")
+    held = frame.groupby(["split", "duration_s", "model"], sort=False).apply(
+        lambda g: all(g.iloc[i].met for i, _ in GOAL), include_groups=False)
+    lines += ["", f"The goal holds in {int(held.sum())} of {len(held)} (D, split, model) cells.", ""]
+    return "\n".join(lines)
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default="extension", help="an extension profile (default extension)")
+    parser.add_argument("--results-dir", default=None, help="its runs (default: the profile's)")
+    parser.add_argument("--paper-results-dir", default=None,
+                        help="the runs of the paper's models it pairs with (default: that profile's)")
+
+
+def command(args: argparse.Namespace) -> int:
+    """``tmmoe extension``: the parsed arguments handed to :func:`write_goal`."""
+    write_goal(profiles.get_profile(args.profile), results_dir=args.results_dir, paper_dir=args.paper_results_dir)
+    return 0
+
+
+def write_goal(profile: profiles.Profile, *, results_dir: str | Path | None = None,
+               paper_dir: str | Path | None = None) -> Path:
+    """``goal.{csv,md}`` in the extension profile's results; returns the Markdown file."""
+    paper = profiles.paper_runs_profile(profile)
+    results_dir = Path(profiles.default_dir("results", profile) if results_dir is None else results_dir)
+    paper_dir = Path(profiles.default_dir("results", paper) if paper_dir is None else paper_dir)
+    frame, runs = goal_frame(profile, results_dir, paper, paper_dir)
+    md = goal_markdown(frame, profile, paper, provenance_note(runs, versions.environment()))
+    io.write_csv(results_dir / "goal.csv", frame)
+    io.write_text(results_dir / "goal.md", md)
+    print(md)
+    return results_dir / "goal.md"

@@ -1,0 +1,214 @@
+"""The extension models (not the paper's): ``tmmoe-cv`` and ``lstm-cv``, their trailing-fit baselines
+and their goal (docs/extension.md).
+
+The known answer: with the network's residual forced to zero, an extension model predicts exactly the
+constant-velocity extrapolation from the raw window, in metres. A smoke ``tmmoe-cv`` run's saved model
+and ``tmmoe predict`` give the run's own test predictions.
+"""
+
+from __future__ import annotations
+
+import json
+
+import keras
+import numpy as np
+import pandas as pd
+import pytest
+
+import replication
+from layer_testing import assert_round_trip, run_layer_test
+from protocol_fixtures import make_data_dir, write_fake_runs
+from replication import cli, extension, profiles
+from replication.errors import InputError
+from replication.experiments import baselines, dataset, goal, run
+from replication.experiments.normalise import Standardiser
+from replication.models import KinematicPath, ScaledPredictor, build_lstm, build_tmmoe, scaled_predictor
+from replication.scheduling.plan import RunFiles
+
+TOL = 1e-4  # m and probability: float32 noise of the same graph on the same machine
+NAMES = ["lon", "lat", "v_lon", "v_lat"]
+
+
+def _windows(n=16, T=30, seed=0):
+    gen = np.random.default_rng(seed)
+    X = gen.normal(0.0, 1.0, (n, T, len(NAMES))).astype(np.float32)
+    X[:, :, 2] += gen.uniform(18, 34, (n, 1)).astype(np.float32)     # v_lon, m/s
+    X[:, :, 3] *= 0.5                                                  # v_lat, m/s
+    return X
+
+
+def test_kinematic_path_follows_the_layer_contract_and_is_the_numpy_extrapolation(tmp_path):
+    X = _windows()
+    layer = run_layer_test(KinematicPath, {"feature_index": 2}, X, expected_output_shape=(16, 30),
+                           tmp_path=tmp_path, expect_trainable_weights=False)
+    out = keras.ops.convert_to_numpy(layer(X))
+    np.testing.assert_array_equal(out, extension.extrapolate(X, 2))              # bit for bit
+    cv = baselines.constant_velocity(X[:, -1, 2].astype(np.float64))            # Table 1's baseline
+    np.testing.assert_allclose(out, cv, rtol=1e-6, atol=1e-6)
+    assert out[0, -1] == pytest.approx(3.0 * X[0, -1, 2], rel=1e-6)             # 3 s at the last velocity
+    with pytest.raises(ValueError, match="feature 7"):
+        KinematicPath(feature_index=7)(X)
+
+
+def test_an_extension_names_the_feature_it_lacks():
+    with pytest.raises(InputError, match="v_lat"):
+        extension.EXTENSIONS["tmmoe-cv"].feature_indices(["lon", "lat", "v_lon"])
+    assert extension.EXTENSIONS["lstm-cv"].feature_indices(NAMES) == {"lon": 2, "lat": 3}
+    assert set(profiles.EXTENSION_MODELS) == set(extension.EXTENSIONS) and not set(profiles.MODELS) & set(extension.EXTENSIONS)
+
+
+def _zero_residual(net):
+    """The network's lon and lat heads set to output exactly 0 (standard units)."""
+    for task in ("lon", "lat"):
+        head = net.get_layer(f"head_{task}")
+        head.set_weights([np.zeros_like(w) for w in head.get_weights()])
+
+
+@pytest.mark.parametrize("build", [build_tmmoe, build_lstm], ids=["tmmoe-cv", "lstm-cv"])
+def test_with_the_residual_forced_to_zero_it_predicts_exactly_the_extrapolation_in_metres(build, tmp_path):
+    """The known answer: a raw window in, ``v t`` out, in metres, inside the saved graph."""
+    X = _windows()
+    kwargs = {"num_experts": 2, "expert_units": 4, "tcn_filters": 4} if build is build_tmmoe else {}
+    net = build((30, len(NAMES)), tower_units=4, **kwargs)
+    _zero_residual(net)
+    y = np.zeros((len(X), 30), np.float32)
+    stats = Standardiser.fit(X, y, y)       # residual mean 0: a zero residual is 0 m
+    paths = extension.EXTENSIONS["tmmoe-cv"].feature_indices(NAMES)
+    model = scaled_predictor(net, stats, NAMES, kinematic_paths=paths)
+    for m in (model, assert_round_trip(model, X, tmp_path)):     # and the same after a save and load
+        out = m.predict(X, verbose=0)
+        np.testing.assert_array_equal(out["lon"], extension.extrapolate(X, 2))
+        np.testing.assert_array_equal(out["lat"], extension.extrapolate(X, 3))
+        np.testing.assert_allclose(out["lon"], baselines.constant_velocity(X[:, -1, 2].astype(np.float64)),
+                                   rtol=1e-6)
+    assert model.get_config()["kinematic_paths"] == {"lon": 2, "lat": 3}
+    # the paper's models keep the config they had
+    assert "kinematic_paths" not in scaled_predictor(net, stats, NAMES).get_config()
+
+
+def test_the_extension_trains_on_the_residual_over_its_path(tmp_path):
+    data = make_data_dir(tmp_path / "data", durations=(3,), n_vehicles=24, windows=3)
+    paper = run.prepare(profiles.SMOKE, "tmmoe", 3, "random", 0, data)
+    ext = run.prepare(profiles.EXTENSION_SMOKE, "tmmoe-cv", 3, "random", 0, data)
+    np.testing.assert_array_equal(paper.fit.index, ext.fit.index)           # the same partition
+    np.testing.assert_array_equal(paper.xy_fit[0], ext.xy_fit[0])           # the same inputs
+    v = ext.fit.X[:, -1, list(ext.samples.feature_names).index("v_lon")]
+    residual = ext.fit.y_lon - extension.extrapolate(ext.fit.X, list(ext.samples.feature_names).index("v_lon"))
+    np.testing.assert_allclose(ext.norm.inverse_target("lon", ext.xy_fit[1]["lon"]), residual, atol=1e-4)
+    assert np.abs(residual).mean() < np.abs(ext.fit.y_lon).mean() / 10 and v.mean() > 15
+    assert run.network_of("tmmoe-cv") == "tmmoe" and run.network_of("lstm") == "lstm"
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One smoke tmmoe-cv run (3 s) with its files (it trains: the tests that use it are slow)."""
+    base = tmp_path_factory.mktemp("extension")
+    data = make_data_dir(base / "data", durations=(3,), n_vehicles=30, windows=4)
+    out = base / "runs" / "tmmoe-cv_3s_random_f0.json"
+    assert run.run_model(profiles.EXTENSION_SMOKE, "tmmoe-cv", 3, "random", 0, out=out, data_dir=data) == 0
+    with np.load(RunFiles.of(out).predictions) as z:
+        saved = {k: z[k] for k in z.files}
+    return {"result": out, "samples": data / "samples_3s.npz", "saved": saved}
+
+
+@pytest.mark.slow
+def test_a_saved_extension_run_predicts_its_own_test_predictions(trained, tmp_path, capsys):
+    model = replication.load_run(trained["result"]).model
+    assert isinstance(model, ScaledPredictor) and model.kinematic_paths == {"lon": 2, "lat": 3}
+    saved = trained["saved"]
+    X = dataset.load_samples(trained["samples"]).X[saved["sample_index"]]
+    out = model.predict(X, verbose=0)
+    for task in ("lon", "lat"):
+        np.testing.assert_allclose(out[task], saved[f"{task}_pred"], atol=TOL)
+    # two epochs of a toy network: the path carries the prediction, so the error is about the path's
+    lon_rmse = json.loads(trained["result"].read_text())["test"]["lon"]["rmse"]
+    cv = extension.extrapolate(X, 2)
+    assert lon_rmse < 1.1 * float(np.sqrt(np.mean((cv - saved["lon_true"]) ** 2)))
+    csv = tmp_path / "p.csv"
+    assert cli.main(["predict", "--run", str(trained["result"]), "--samples", str(trained["samples"]),
+                     "--out", str(csv)]) == 0
+    capsys.readouterr()
+    rows = pd.read_csv(csv).iloc[saved["sample_index"]]
+    np.testing.assert_allclose(rows[[f"lon_{k / 10:.1f}" for k in range(1, 31)]], saved["lon_pred"], atol=TOL)
+    np.testing.assert_allclose(rows[[f"lat_{k / 10:.1f}" for k in range(1, 31)]], saved["lat_pred"], atol=TOL)
+
+
+# --------------------------------------------------------------- the trailing-fit baselines
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_a_trailing_fit_recovers_the_kinematics_of_a_polynomial_path(degree):
+    tau = (np.arange(30) - 29) / 10.0
+    v, a = np.array([25.0, -3.0]), np.array([1.5, 0.4]) if degree == 2 else np.zeros(2)
+    positions = 100.0 + v[:, None] * tau + 0.5 * a[:, None] * tau ** 2
+    for n in (3, 10, 30):
+        np.testing.assert_allclose(baselines.trailing_fit(positions, n, degree),
+                                   baselines.constant_acceleration(v, a), atol=1e-4)
+
+
+def test_the_trailing_fit_lengths_are_chosen_on_the_fitting_part_and_noise_picks_a_longer_one():
+    """On noisy positions a parabola through 3 points extrapolates the noise; the fitting part picks a
+    longer window, and the fit beats the second difference of the same positions."""
+    gen = np.random.default_rng(3)
+    n, T = 400, 60
+    tau = (np.arange(T) - (T - 1)) / 10.0
+    v, a = gen.uniform(20, 30, n), gen.normal(0, 0.3, n)
+    h = np.arange(1, 31) / 10.0
+
+    def part(noise):
+        x = v[:, None] * tau + 0.5 * a[:, None] * tau ** 2 + gen.normal(0, noise, (n, T))
+        X = np.stack([x, np.zeros_like(x)], axis=-1).astype(np.float32)
+        y = (v[:, None] * h + 0.5 * a[:, None] * h ** 2).astype(np.float32)
+        return dataset.Samples(X=X, y_intent=np.zeros(n, np.int64), y_lon=y, y_lat=np.zeros_like(y),
+                               recording=np.full(n, "r"), car_id=np.arange(n), t_end=np.zeros(n),
+                               feature_names=np.array(["lon", "lat"]), feature_groups=np.array(["target"] * 2),
+                               index=np.arange(n), path=None)
+
+    fit, test = part(0.05), part(0.05)
+    pred, chosen = baselines.fit_baselines(fit, test)
+    assert chosen["constant_acceleration_fit"]["lon"] >= 10
+    rmse = lambda p: float(np.sqrt(np.mean((p - test.y_lon) ** 2)))  # noqa: E731
+    second_difference = (test.X[:, -1, 0] - 2 * test.X[:, -2, 0] + test.X[:, -3, 0]) * 100.0
+    first_difference = (test.X[:, -1, 0] - test.X[:, -2, 0]) * 10.0
+    assert rmse(pred["constant_acceleration_fit_lon"]) < rmse(baselines.constant_acceleration(first_difference,
+                                                                                             second_difference)) / 5
+
+
+# --------------------------------------------------------------- the goal
+
+def _goal(tmp_path, ext_lon):
+    ext, paper = profiles.EXTENSION_SMOKE, profiles.SMOKE
+    write_fake_runs(tmp_path / "ext", ext, lambda spec: (0.9, ext_lon, 0.2), lambda name, spec: 0.8)
+    write_fake_runs(tmp_path / "paper", paper, lambda spec: (0.9, 1.0, 0.2), lambda name, spec: 0.8)
+    frame, runs = goal.goal_frame(ext, tmp_path / "ext", paper, tmp_path / "paper")
+    return frame, goal.goal_markdown(frame, ext, paper, [])
+
+
+def test_the_goal_holds_where_lon_beats_ridge_and_lat_and_acc_are_no_worse(tmp_path):
+    frame, md = _goal(tmp_path, ext_lon=0.5)
+    cells = len(profiles.EXTENSION_SMOKE.cell_ids) * len(profiles.EXTENSION_SMOKE.models)
+    assert len(frame) == cells * len(goal.CHECKS)
+    lon = frame[(frame.task == "lon") & (frame.rival == "ridge")]
+    assert (lon.verdict == "better").all() and lon["diff"].iloc[0] == pytest.approx(-0.3, abs=1e-4)
+    assert set(frame[frame.task == "lon"].rival) == {"ridge", "tmmoe", "lstm"}
+    assert f"The goal holds in {cells} of {cells}" in md
+
+
+def test_the_goal_is_not_met_where_lon_is_behind_ridge(tmp_path):
+    frame, md = _goal(tmp_path, ext_lon=0.9)
+    assert (frame[(frame.task == "lon") & (frame.rival == "ridge")].verdict == "worse").all()
+    assert "The goal holds in 0 of" in md and "not met" in md
+
+
+def test_the_goal_names_the_paper_runs_it_lacks(tmp_path):
+    write_fake_runs(tmp_path / "ext", profiles.EXTENSION_SMOKE, lambda spec: (0.9, 0.5, 0.2), lambda n, s: 0.8)
+    with pytest.raises(InputError, match="missing") as err:
+        goal.goal_frame(profiles.EXTENSION_SMOKE, tmp_path / "ext", profiles.SMOKE, tmp_path / "paper")
+    assert "make table1 PROFILE=smoke" in err.value.format()
+
+
+def test_the_notebooks_read_an_extension_profiles_runs():
+    from replication.tools import notebook
+
+    nb = notebook.paths({"TMMOE_PROFILE": "extension-smoke", "RESULTS_DIR": "/abs/r"})
+    assert nb.models == ("tmmoe-cv", "lstm-cv") and nb.run(nb.models[0]).name == "tmmoe-cv_6s_random_f0.json"
+    assert notebook.paths({}).models == ("tmmoe", "lstm")
