@@ -243,10 +243,12 @@ STORE_ROOT  ?= store
 CLAIMS_RESULTS_DIR        ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)))
 CLAIMS_CAUSAL_RESULTS_DIR ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal))
 EXTENSION   ?= extension
-# a model run of the claims or the extension profiles is stored as soon as it finishes (baselines runs: seconds, not stored)
-STORED_PROFILES = $(CLAIMS) $(CLAIMS)-causal $(EXTENSION) $(EXTENSION)-causal
-AFTER_RUN    = $(if $(and $(filter $(STORED_PROFILES),$(PROFILE)),$(filter-out baselines_%,$(notdir $@))), \
-               && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE))
+# a run of the claims profiles, and a model run of the extension profiles (their baselines runs take seconds),
+# is stored as soon as it finishes
+STORE_PUT    = && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE)
+AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), $(STORE_PUT), \
+               $(if $(and $(filter $(EXTENSION) $(EXTENSION)-causal,$(PROFILE)),$(filter-out baselines_%,$(notdir $@))), \
+               $(STORE_PUT)))
 # the model runs of the cells named in CELLS (e.g. "6s_random 6s_vehicle"); the claims compare models with
 # models, so no baselines run is made
 CELL_RUNS    = $(foreach c,$(CELLS),$(filter %_$(c)_f0.json %_$(c)_f1.json %_$(c)_f2.json,$(RUNS_TABLE1)))
@@ -295,12 +297,13 @@ extension: ## the extension models (not the paper's) on both processings -> resu
 
 # one processing: the stored runs restored, Table 1 of the extension profile, the fast Table 1 it pairs with, the goal
 extension-table: $(STAMP)
+	@test -n "$(EXTENSION_PAPER)" || { echo "error: extension-table needs an extension PROFILE (e.g. PROFILE=extension)"; exit 2; }
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
 	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
 	@$(MAKE) --no-print-directory table1 PROFILE=$(PROFILE)
 	@$(MAKE) --no-print-directory table1 PROFILE=$(EXTENSION_PAPER)
 	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) \
-	  --paper-results-dir $(word 2,$(SURROGATE_DIRS_$(EXTENSION_PAPER)))
+	  --paper-results-dir $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(EXTENSION_PAPER)),$(SURROGATE_DIRS_$(EXTENSION_PAPER))))
 	@cat $(RESULTS_DIR)/goal.md
 
 # What the inputs' look-ahead is worth, per model: PROFILE's Table 1 against its causal twin's

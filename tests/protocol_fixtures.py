@@ -153,9 +153,11 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
         io.write_json(spec.path(results_dir), {"run": {"kind": "model", "profile": profile.name},
                                                "training": {"stopped": "plateau", "epochs_run": 5, "updates": 50},
                                                "test": test, "files": verify.digests(spec.path(results_dir))})
+    trajectory = FAKE_TRAJECTORY_BASELINES + (("constant_velocity_fit", "constant_acceleration_fit")
+                                              if profile.trailing_fits else ())
     for spec in plan.baseline_runs(profile):
         pred = {}
-        for name in FAKE_TRAJECTORY_BASELINES:
+        for name in trajectory:
             pred[f"{name}_lon"] = truth["lon_true"] + baseline_value(name, spec)
             if name != "idm":
                 pred[f"{name}_lat"] = truth["lat_true"] + baseline_value(name, spec) / 10
@@ -163,7 +165,7 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
             pred[f"{name}_prob"] = _fake_prob(truth["intent_true"], baseline_value(name, spec))
         pred["val_logistic_regression_prob"] = pred["logistic_regression_prob"]
         b = {}
-        for name in FAKE_TRAJECTORY_BASELINES:
+        for name in trajectory:
             b[name] = metrics.evaluate(y_lon=truth["lon_true"], lon=pred[f"{name}_lon"],
                                        y_lat=truth["lat_true"], lat=pred.get(f"{name}_lat"))
         for name in ("majority", "logistic_regression"):

@@ -54,7 +54,19 @@ def test_an_extension_names_the_feature_it_lacks():
     with pytest.raises(InputError, match="v_lat"):
         extension.EXTENSIONS["tmmoe-cv"].feature_indices(["lon", "lat", "v_lon"])
     assert extension.EXTENSIONS["lstm-cv"].feature_indices(NAMES) == {"lon": 2, "lat": 3}
-    assert set(profiles.EXTENSION_MODELS) == set(extension.EXTENSIONS) and not set(profiles.MODELS) & set(extension.EXTENSIONS)
+    assert not set(profiles.MODELS) & set(extension.EXTENSIONS)
+
+
+def test_the_paper_profiles_are_as_before_the_extension():
+    """No paper profile names the extension's field or models, nor gets its baselines."""
+    from replication.experiments import collect
+
+    for name, p in profiles.PROFILES.items():
+        if name.removesuffix(profiles.CAUSAL_SUFFIX) in profiles.PAPER_RUNS_OF:
+            assert p.trailing_fits and set(p.models) == set(profiles.EXTENSION_MODELS)
+            continue
+        assert "trailing_fits" not in p.as_dict() and not set(p.models) & set(profiles.EXTENSION_MODELS)
+        assert collect.baseline_tasks(p) is collect.BASELINE_TASKS
 
 
 def _zero_residual(net):
@@ -124,6 +136,9 @@ def test_a_saved_extension_run_predicts_its_own_test_predictions(trained, tmp_pa
     lon_rmse = json.loads(trained["result"].read_text())["test"]["lon"]["rmse"]
     cv = extension.extrapolate(X, 2)
     assert lon_rmse < 1.1 * float(np.sqrt(np.mean((cv - saved["lon_true"]) ** 2)))
+    # the path is added back on the validation part too (its metrics, in metres, are the path's as well)
+    result = json.loads(trained["result"].read_text())
+    assert result["validation"]["lon"]["rmse"] < 2 * lon_rmse and result["run"]["model"] == "tmmoe-cv"
     csv = tmp_path / "p.csv"
     assert cli.main(["predict", "--run", str(trained["result"]), "--samples", str(trained["samples"]),
                      "--out", str(csv)]) == 0
@@ -163,9 +178,11 @@ def test_the_trailing_fit_lengths_are_chosen_on_the_fitting_part_and_noise_picks
                                feature_names=np.array(["lon", "lat"]), feature_groups=np.array(["target"] * 2),
                                index=np.arange(n), path=None)
 
-    fit, test = part(0.05), part(0.05)
+    fit, test = part(0.05), part(0.0)       # on noiseless test windows the shortest fit would be best
     pred, chosen = baselines.fit_baselines(fit, test)
     assert chosen["constant_acceleration_fit"]["lon"] >= 10
+    test = part(0.05)
+    pred, _ = baselines.fit_baselines(fit, test)
     rmse = lambda p: float(np.sqrt(np.mean((p - test.y_lon) ** 2)))  # noqa: E731
     second_difference = (test.X[:, -1, 0] - 2 * test.X[:, -2, 0] + test.X[:, -3, 0]) * 100.0
     first_difference = (test.X[:, -1, 0] - test.X[:, -2, 0]) * 10.0
@@ -212,3 +229,22 @@ def test_the_notebooks_read_an_extension_profiles_runs():
     nb = notebook.paths({"TMMOE_PROFILE": "extension-smoke", "RESULTS_DIR": "/abs/r"})
     assert nb.models == ("tmmoe-cv", "lstm-cv") and nb.run(nb.models[0]).name == "tmmoe-cv_6s_random_f0.json"
     assert notebook.paths({}).models == ("tmmoe", "lstm")
+
+
+def test_the_extension_table1_labels_the_extension_and_shows_the_trailing_fits_beside_the_baselines(tmp_path):
+    from replication.experiments import collect, tables
+
+    ext = profiles.EXTENSION_SMOKE
+    write_fake_runs(tmp_path, ext, lambda spec: (0.9, 0.5, 0.2), lambda name, spec: 0.8)
+    frame = collect.table1_frame(ext, tmp_path)
+    md = tables.table1_markdown(frame, ext)
+    assert "with the extension models (not the paper's" in md.splitlines()[0]
+    rows = [line.split("|")[1].strip() for line in md.splitlines() if line.startswith("| ") and "|" in line[2:]]
+    named = [r for r in rows if r]
+    assert named.index("TMMOE-CV (extension)") < named.index("Constant velocity") \
+        < named.index("Constant velocity, trailing fit") < named.index("Constant acceleration") \
+        < named.index("Constant acceleration, trailing fit")
+    lon = frame[(frame.model == "tmmoe-cv") & (frame.task == "lon") & (frame.metric == "rmse")]
+    assert (lon.vs_best_baseline == "better").all()
+    claims = collect.claims_frame(ext, tmp_path)
+    assert set(claims.claim) == {"TMMOE-CV vs LSTM-CV at 6 s"}

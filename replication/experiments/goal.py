@@ -95,6 +95,7 @@ def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profile
              "other. Lon vs the paper's model: what the linear path gains (not part of the goal).", "",
              "| D | Split | Model | Lon RMSE vs ridge | Lon RMSE vs the paper's | Lat RMSE vs the paper's "
              "| Acc vs the paper's | Goal |", "|---|---|---|---|---|---|---|---|"]
+    held = []
     for (split, d, model), g in frame.groupby(["split", "duration_s", "model"], sort=False):
         cells = []
         for task, metric, rival, asks in CHECKS:
@@ -102,11 +103,10 @@ def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profile
             r = r.iloc[0]
             cells.append(f"{r.a:.4f} vs {r.b:.4f}, {r['diff']:+.4f} [{r.lo:+.4f}, {r.hi:+.4f}] {r.verdict}")
         met = all(g.iloc[i].met for i, _ in GOAL)
+        held.append(met)
         lines.append(f"| {d} s | {split} | {extension.EXTENSIONS[model].label} | " + " | ".join(cells)
                      + f" | {'holds' if met else 'not met'} |")
-    held = frame.groupby(["split", "duration_s", "model"], sort=False).apply(
-        lambda g: all(g.iloc[i].met for i, _ in GOAL), include_groups=False)
-    lines += ["", f"The goal holds in {int(held.sum())} of {len(held)} (D, split, model) cells.", ""]
+    lines += ["", f"The goal holds in {sum(held)} of {len(held)} (D, split, model) cells.", ""]
     return "\n".join(lines)
 
 
