@@ -243,11 +243,12 @@ STORE_ROOT  ?= store
 CLAIMS_RESULTS_DIR        ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)))
 CLAIMS_CAUSAL_RESULTS_DIR ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal))
 EXTENSION   ?= extension
-# a run of the claims profiles, and a model run of the extension profiles (their baselines runs take seconds),
-# is stored as soon as it finishes
+EXTENSION_VARIANTS ?= $(EXTENSION)-lon# the variant without the lateral path (docs/extension.md)
+# a run of the claims profiles, and a model run of an extension profile (one with PAPER_RUNS_; their baselines
+# runs take seconds), is stored as soon as it finishes
 STORE_PUT    = && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE)
 AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), $(STORE_PUT), \
-               $(if $(and $(filter $(EXTENSION) $(EXTENSION)-causal,$(PROFILE)),$(filter-out baselines_%,$(notdir $@))), \
+               $(if $(and $(PAPER_RUNS_$(PROFILE)),$(filter-out baselines_%,$(notdir $@))), \
                $(STORE_PUT)))
 # the model runs of the cells named in CELLS (e.g. "6s_random 6s_vehicle"); the claims compare models with
 # models, so no baselines run is made
@@ -291,9 +292,10 @@ claims-table: $(STAMP) ## the claims table from the runs done and stored -> resu
 # of the fast Table 1s (made first if missing), window by window.
 EXTENSION_PAPER = $(PAPER_RUNS_$(PROFILE))
 .PHONY: extension extension-table
-extension: ## the extension models (not the paper's) on both processings -> results/extension*/table1.md, goal.md
-	@$(MAKE) --no-print-directory extension-table PROFILE=$(EXTENSION)
-	@$(MAKE) --no-print-directory extension-table PROFILE=$(EXTENSION)-causal
+extension: ## the extension models (not the paper's) and the variant, both processings -> results/extension*/table1.md, goal.md
+	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
+	  $(MAKE) --no-print-directory extension-table PROFILE=$$p && \
+	  $(MAKE) --no-print-directory extension-table PROFILE=$$p-causal || exit $$?; done
 
 # one processing: the stored runs restored, Table 1 of the extension profile, the fast Table 1 it pairs with, the goal
 extension-table: $(STAMP)

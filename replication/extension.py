@@ -7,6 +7,8 @@ inside its graph (:class:`replication.models.kinematic.KinematicPath`)::
 
     lon(t) = v_lon t + residual_lon(t),   lat(t) = v_lat t + residual_lat(t),   t = 0.1 ... 3.0 s
 
+(``tmmoe-cv-lon`` and ``lstm-cv-lon``: the longitudinal path only, the lateral position as the paper's)
+
 with ``v_lon``, ``v_lat`` the target's velocity features at the window's last
 step: the ``constant_velocity`` baseline of Table 1. Why: docs/diagnosis.md
 (the networks do not learn the near-identity map from the last velocity to the
@@ -56,11 +58,16 @@ class Extension:
 
 
 CV_PATHS = (("lon", "v_lon"), ("lat", "v_lat"))
+LON_PATH = (("lon", "v_lon"),)
 EXTENSIONS: dict[str, Extension] = {
     "tmmoe-cv": Extension("tmmoe-cv", "tmmoe", CV_PATHS, "TMMOE-CV (extension)"),
     "lstm-cv": Extension("lstm-cv", "lstm", CV_PATHS, "LSTM-CV (extension)"),
+    # the variant without the lateral path: the network predicts the lateral position itself, as the paper's
+    "tmmoe-cv-lon": Extension("tmmoe-cv-lon", "tmmoe", LON_PATH, "TMMOE-CV, longitudinal path only (extension)"),
+    "lstm-cv-lon": Extension("lstm-cv-lon", "lstm", LON_PATH, "LSTM-CV, longitudinal path only (extension)"),
 }
-"""The extension models by name, beside the paper's ``tmmoe`` and ``lstm``."""
+"""The extension models by name, beside the paper's ``tmmoe`` and ``lstm``: constant velocity on both tasks
+(``-cv``), or on the longitudinal position only (``-cv-lon``)."""
 
 
 def horizon_times() -> np.ndarray:

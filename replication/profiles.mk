@@ -19,6 +19,8 @@ SURROGATE_DIRS_claims-smoke := data/smoke results/claims-smoke figures/claims-sm
 SURROGATE_DIRS_claims-smoke-causal := data/smoke results/claims-smoke-causal figures/claims-smoke-causal 6
 SURROGATE_DIRS_extension := data results/extension figures/extension 60
 SURROGATE_DIRS_extension-causal := data results/extension-causal figures/extension-causal 60
+SURROGATE_DIRS_extension-lon := data results/extension-lon figures/extension-lon 60
+SURROGATE_DIRS_extension-lon-causal := data results/extension-lon-causal figures/extension-lon-causal 60
 SURROGATE_DIRS_extension-smoke := data/smoke results/extension-smoke figures/extension-smoke 6
 SURROGATE_DIRS_extension-smoke-causal := data/smoke results/extension-smoke-causal figures/extension-smoke-causal 6
 CITYSIM_DIRS_smoke := data/citysim results/citysim/smoke figures/citysim/smoke 6
@@ -35,6 +37,8 @@ CITYSIM_DIRS_claims-smoke := data/citysim results/citysim/claims-smoke figures/c
 CITYSIM_DIRS_claims-smoke-causal := data/citysim results/citysim/claims-smoke-causal figures/citysim/claims-smoke-causal 6
 CITYSIM_DIRS_extension := data/citysim results/citysim/extension figures/citysim/extension 60
 CITYSIM_DIRS_extension-causal := data/citysim results/citysim/extension-causal figures/citysim/extension-causal 60
+CITYSIM_DIRS_extension-lon := data/citysim results/citysim/extension-lon figures/citysim/extension-lon 60
+CITYSIM_DIRS_extension-lon-causal := data/citysim results/citysim/extension-lon-causal figures/citysim/extension-lon-causal 60
 CITYSIM_DIRS_extension-smoke := data/citysim results/citysim/extension-smoke figures/citysim/extension-smoke 6
 CITYSIM_DIRS_extension-smoke-causal := data/citysim results/citysim/extension-smoke-causal figures/citysim/extension-smoke-causal 6
 HIGHD_DIRS_smoke := data/highd results/highd/smoke figures/highd/smoke 6
@@ -51,6 +55,8 @@ HIGHD_DIRS_claims-smoke := data/highd results/highd/claims-smoke figures/highd/c
 HIGHD_DIRS_claims-smoke-causal := data/highd results/highd/claims-smoke-causal figures/highd/claims-smoke-causal 6
 HIGHD_DIRS_extension := data/highd results/highd/extension figures/highd/extension 60
 HIGHD_DIRS_extension-causal := data/highd results/highd/extension-causal figures/highd/extension-causal 60
+HIGHD_DIRS_extension-lon := data/highd results/highd/extension-lon figures/highd/extension-lon 60
+HIGHD_DIRS_extension-lon-causal := data/highd results/highd/extension-lon-causal figures/highd/extension-lon-causal 60
 HIGHD_DIRS_extension-smoke := data/highd results/highd/extension-smoke figures/highd/extension-smoke 6
 HIGHD_DIRS_extension-smoke-causal := data/highd results/highd/extension-smoke-causal figures/highd/extension-smoke-causal 6
 NGSIM_DIRS_smoke := data/ngsim results/ngsim/smoke figures/ngsim/smoke 6
@@ -67,10 +73,12 @@ NGSIM_DIRS_claims-smoke := data/ngsim results/ngsim/claims-smoke figures/ngsim/c
 NGSIM_DIRS_claims-smoke-causal := data/ngsim results/ngsim/claims-smoke-causal figures/ngsim/claims-smoke-causal 6
 NGSIM_DIRS_extension := data/ngsim results/ngsim/extension figures/ngsim/extension 60
 NGSIM_DIRS_extension-causal := data/ngsim results/ngsim/extension-causal figures/ngsim/extension-causal 60
+NGSIM_DIRS_extension-lon := data/ngsim results/ngsim/extension-lon figures/ngsim/extension-lon 60
+NGSIM_DIRS_extension-lon-causal := data/ngsim results/ngsim/extension-lon-causal figures/ngsim/extension-lon-causal 60
 NGSIM_DIRS_extension-smoke := data/ngsim results/ngsim/extension-smoke figures/ngsim/extension-smoke 6
 NGSIM_DIRS_extension-smoke-causal := data/ngsim results/ngsim/extension-smoke-causal figures/ngsim/extension-smoke-causal 6
-ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal claims claims-causal claims-smoke claims-smoke-causal extension extension-causal extension-smoke extension-smoke-causal),)
-$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal, claims, claims-causal, claims-smoke, claims-smoke-causal, extension, extension-causal, extension-smoke, extension-smoke-causal)
+ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal claims claims-causal claims-smoke claims-smoke-causal extension extension-causal extension-lon extension-lon-causal extension-smoke extension-smoke-causal),)
+$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal, claims, claims-causal, claims-smoke, claims-smoke-causal, extension, extension-causal, extension-lon, extension-lon-causal, extension-smoke, extension-smoke-causal)
 endif
 REAL_SOURCE := $(if $(filter highd,$(SOURCE_FORMAT)),HIGHD,$(if $(filter ngsim,$(SOURCE_FORMAT)),NGSIM,CITYSIM))
 PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))
@@ -81,5 +89,7 @@ SIM_MINUTES ?= $(word 4,$(PROFILE_DIRS))
 # the profile whose runs of the paper's models an extension profile pairs with
 PAPER_RUNS_extension := fast
 PAPER_RUNS_extension-causal := fast-causal
+PAPER_RUNS_extension-lon := fast
+PAPER_RUNS_extension-lon-causal := fast-causal
 PAPER_RUNS_extension-smoke := smoke
 PAPER_RUNS_extension-smoke-causal := smoke-causal

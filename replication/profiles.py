@@ -263,7 +263,7 @@ CLAIMS_SMOKE = dataclasses.replace(
 folds of its 2-fold partition at D = 6 s on both splits, stored in ``STORE_DIR``."""
 
 EXTENSION = dataclasses.replace(
-    FAST, name="extension", models=EXTENSION_MODELS, table2_splits=(), trailing_fits=True)
+    FAST, name="extension", models=("tmmoe-cv", "lstm-cv"), table2_splits=(), trailing_fits=True)
 """The extension models (not the paper's; docs/extension.md) under ``fast``'s protocol: the same
 partitions, window selection, training and test windows as the ``fast`` Table 1, so that their rows
 pair with its runs window by window (:data:`PAPER_RUNS_OF`). Its baselines add the trailing-fit
@@ -272,11 +272,17 @@ kinematic baselines.
     make extension                 # results/extension/ and results/extension-causal/, stored in store/
 """
 
+EXTENSION_LON = dataclasses.replace(EXTENSION, name="extension-lon", models=("tmmoe-cv-lon", "lstm-cv-lon"))
+"""The extension's variant without the lateral path (docs/extension.md), under the same protocol.
+
+    make extension                 # also results/extension-lon/ and results/extension-lon-causal/
+"""
+
 EXTENSION_SMOKE = dataclasses.replace(
-    SMOKE, name="extension-smoke", models=EXTENSION_MODELS, table2_splits=(), trailing_fits=True)
+    SMOKE, name="extension-smoke", models=("tmmoe-cv", "lstm-cv"), table2_splits=(), trailing_fits=True)
 """The extension's machinery at toy size, used by the tests (``smoke``'s data, models and partitions)."""
 
-PAPER_RUNS_OF = {EXTENSION.name: FAST.name, EXTENSION_SMOKE.name: SMOKE.name}
+PAPER_RUNS_OF = {EXTENSION.name: FAST.name, EXTENSION_LON.name: FAST.name, EXTENSION_SMOKE.name: SMOKE.name}
 """An extension profile -> the profile whose runs of the paper's models its comparisons pair with
 (same protocol, same test windows); the causal twins pair with the causal twins."""
 
@@ -292,7 +298,7 @@ def causal(profile: Profile) -> Profile:
 
 
 PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER, CLAIMS, CLAIMS_SMOKE,
-                                                        EXTENSION, EXTENSION_SMOKE)
+                                                        EXTENSION, EXTENSION_LON, EXTENSION_SMOKE)
                                  for p in (base, causal(base))}
 PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
     causal(CLAIMS), cells=((6, "vehicle"),))  # the causal claims cell: D = 6 s, vehicle split

@@ -63,7 +63,7 @@ def test_the_paper_profiles_are_as_before_the_extension():
 
     for name, p in profiles.PROFILES.items():
         if name.removesuffix(profiles.CAUSAL_SUFFIX) in profiles.PAPER_RUNS_OF:
-            assert p.trailing_fits and set(p.models) == set(profiles.EXTENSION_MODELS)
+            assert p.trailing_fits and set(p.models) <= set(profiles.EXTENSION_MODELS)
             continue
         assert "trailing_fits" not in p.as_dict() and not set(p.models) & set(profiles.EXTENSION_MODELS)
         assert collect.baseline_tasks(p) is collect.BASELINE_TASKS
@@ -98,6 +98,18 @@ def test_with_the_residual_forced_to_zero_it_predicts_exactly_the_extrapolation_
     assert "kinematic_paths" not in scaled_predictor(net, stats, NAMES).get_config()
 
 
+def test_the_variant_without_the_lateral_path_leaves_the_lateral_output_to_the_network(tmp_path):
+    X = _windows()
+    net = build_lstm((30, len(NAMES)), tower_units=4)
+    _zero_residual(net)
+    y = np.zeros((len(X), 30), np.float32)
+    paths = extension.EXTENSIONS["lstm-cv-lon"].feature_indices(NAMES)
+    assert paths == {"lon": 2}
+    out = scaled_predictor(net, Standardiser.fit(X, y, y), NAMES, kinematic_paths=paths).predict(X, verbose=0)
+    np.testing.assert_array_equal(out["lon"], extension.extrapolate(X, 2))
+    np.testing.assert_array_equal(out["lat"], np.zeros_like(out["lat"]))      # the zeroed network's own output
+
+
 def test_the_extension_trains_on_the_residual_over_its_path(tmp_path):
     data = make_data_dir(tmp_path / "data", durations=(3,), n_vehicles=24, windows=3)
     paper = run.prepare(profiles.SMOKE, "tmmoe", 3, "random", 0, data)
@@ -108,6 +120,9 @@ def test_the_extension_trains_on_the_residual_over_its_path(tmp_path):
     residual = ext.fit.y_lon - extension.extrapolate(ext.fit.X, list(ext.samples.feature_names).index("v_lon"))
     np.testing.assert_allclose(ext.norm.inverse_target("lon", ext.xy_fit[1]["lon"]), residual, atol=1e-4)
     assert np.abs(residual).mean() < np.abs(ext.fit.y_lon).mean() / 10 and v.mean() > 15
+    variant = run.prepare(profiles.EXTENSION_SMOKE, "tmmoe-cv-lon", 3, "random", 0, data)
+    np.testing.assert_array_equal(variant.xy_fit[1]["lat"], paper.xy_fit[1]["lat"])   # lat: the paper's targets
+    np.testing.assert_array_equal(variant.xy_fit[1]["lon"], ext.xy_fit[1]["lon"])
     assert run.network_of("tmmoe-cv") == "tmmoe" and run.network_of("lstm") == "lstm"
 
 
