@@ -245,10 +245,11 @@ CLAIMS_CAUSAL_RESULTS_DIR ?= $(word 2,$(SURROGATE_DIRS_$(CLAIMS)-causal))
 EXTENSION   ?= extension
 EXTENSION_VARIANTS ?= $(EXTENSION)-lon# the variant without the lateral path (docs/extension.md)
 # a run of the claims profiles, and a model run of an extension profile (one with PAPER_RUNS_; their baselines
-# runs take seconds), is stored as soon as it finishes
+# runs take seconds) or of the fast Table 1 the extension pairs with (made with STORE_RUNS=1 by
+# extension-table), is stored as soon as it finishes
 STORE_PUT    = && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE)
 AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), $(STORE_PUT), \
-               $(if $(and $(PAPER_RUNS_$(PROFILE)),$(filter-out baselines_%,$(notdir $@))), \
+               $(if $(and $(or $(PAPER_RUNS_$(PROFILE)),$(STORE_RUNS)),$(filter-out baselines_%,$(notdir $@))), \
                $(STORE_PUT)))
 # the model runs of the cells named in CELLS (e.g. "6s_random 6s_vehicle"); the claims compare models with
 # models, so no baselines run is made
@@ -291,21 +292,24 @@ claims-table: $(STAMP) ## the claims table from the runs done and stored -> resu
 # finishes (restored before anything trains); their goal is decided against ridge and the paper's models
 # of the fast Table 1s (made first if missing), window by window.
 EXTENSION_PAPER = $(PAPER_RUNS_$(PROFILE))
+EXTENSION_PAPER_DIR = $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(EXTENSION_PAPER)),$(SURROGATE_DIRS_$(EXTENSION_PAPER))))
 .PHONY: extension extension-table
 extension: ## the extension models (not the paper's) and the variant, both processings -> results/extension*/table1.md, goal.md
 	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
 	  $(MAKE) --no-print-directory extension-table PROFILE=$$p && \
 	  $(MAKE) --no-print-directory extension-table PROFILE=$$p-causal || exit $$?; done
 
-# one processing: the stored runs restored, Table 1 of the extension profile, the fast Table 1 it pairs with, the goal
+# one processing: the stored runs restored (the extension's and the fast Table 1's it pairs with), Table 1 of
+# the extension profile, the fast Table 1 (its model runs stored as each finishes), the goal
 extension-table: $(STAMP)
 	@test -n "$(EXTENSION_PAPER)" || { echo "error: extension-table needs an extension PROFILE (e.g. PROFILE=extension)"; exit 2; }
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
 	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
+	$(TMMOE) store restore --profile $(EXTENSION_PAPER) --results-dir $(EXTENSION_PAPER_DIR) \
+	  --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
 	@$(MAKE) --no-print-directory table1 PROFILE=$(PROFILE)
-	@$(MAKE) --no-print-directory table1 PROFILE=$(EXTENSION_PAPER)
-	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) \
-	  --paper-results-dir $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(EXTENSION_PAPER)),$(SURROGATE_DIRS_$(EXTENSION_PAPER))))
+	@$(MAKE) --no-print-directory table1 PROFILE=$(EXTENSION_PAPER) STORE_RUNS=1
+	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) --paper-results-dir $(EXTENSION_PAPER_DIR)
 	@cat $(RESULTS_DIR)/goal.md
 
 # What the inputs' look-ahead is worth, per model: PROFILE's Table 1 against its causal twin's

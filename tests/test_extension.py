@@ -263,3 +263,30 @@ def test_the_extension_table1_labels_the_extension_and_shows_the_trailing_fits_b
     assert (lon.vs_best_baseline == "better").all()
     claims = collect.claims_frame(ext, tmp_path)
     assert set(claims.claim) == {"TMMOE-CV vs LSTM-CV at 6 s"}
+
+
+@pytest.mark.e2e
+def test_make_extension_stores_the_model_runs_it_pairs_with_and_a_plain_table1_stores_none(tmp_path):
+    import subprocess
+
+    def dry(*goal):
+        r = subprocess.run(["make", "-n", "--no-print-directory", *goal, f"DATA_DIR={tmp_path}",
+                            f"STORE_ROOT={tmp_path / 'store'}"], cwd=replication.config.ROOT, capture_output=True,
+                           text=True)
+        assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+        return r.stdout
+
+    (tmp_path / ".done").touch()
+    plan = dry("extension-table", "PROFILE=extension-smoke")
+    assert f"store restore --profile smoke --results-dir results/smoke \\\n  --store-dir {tmp_path}/store/smoke" in plan
+    assert "table1 PROFILE=smoke STORE_RUNS=1" in plan
+
+    def puts(run, *extra):
+        out = dry(f"{tmp_path}/r/runs/{run}", f"RESULTS_DIR={tmp_path}/r", *extra)
+        return [line.split("store put ")[1] for line in out.splitlines() if "store put " in line]
+
+    assert puts("tmmoe_6s_random_f0.json", "PROFILE=smoke", "STORE_RUNS=1") \
+        == [f"{tmp_path}/r/runs/tmmoe_6s_random_f0.json --profile smoke --store-dir {tmp_path}/store/smoke"]
+    assert puts("tmmoe_6s_random_f0.json", "PROFILE=smoke") == []                   # a plain make table1
+    assert puts("baselines_6s_random_f0.json", "PROFILE=smoke", "STORE_RUNS=1") == []  # seconds to remake
+    assert len(puts("tmmoe-cv_6s_random_f0.json", "PROFILE=extension-smoke")) == 1
