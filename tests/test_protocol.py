@@ -185,6 +185,12 @@ def test_profiles_and_plan():
     assert out == frag
 
 
+def test_make_starts_the_longest_runs_first_an_extension_model_by_its_base_network():
+    order = [line.split("runs/")[1].split(".json")[0] for line in plan.make_fragment(profiles.EXTENSION_SMOKE).splitlines()
+             if line.startswith("$(RESULTS_DIR)/runs/")]
+    assert order.index("tmmoe-cv_6s_vehicle_f1") < order.index("lstm-cv_6s_random_f0") < order.index("baselines_6s_random_f0")
+
+
 @pytest.mark.e2e
 def test_command_modules_do_not_import_tensorflow():
     code = ("import sys, replication.experiments.run, replication.experiments.tables, "

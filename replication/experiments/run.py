@@ -147,7 +147,7 @@ def prepare(profile: Profile, model: str, duration: int, split: str, fold: int, 
 
     def target(name, s, task):
         y = s.y_lon if task == "lon" else s.y_lat
-        return y - paths[name][task] if task in paths.get(name, {}) else y
+        return y - paths[name][task] if paths and task in paths[name] else y
 
     norm = Standardiser.fit(fit.X, target("fit", fit, "lon"), target("fit", fit, "lat"))
 
@@ -227,7 +227,7 @@ def evaluate(net, data: Prepared, batch_size: int) -> dict:
         batches = [forward(np.asarray(x[i:i + batch_size], np.float32)) for i in range(0, len(x), batch_size)]
         p = {task: np.concatenate([b[task].numpy() for b in batches]) for task in batches[0]}
         lon, lat = norm.inverse_target("lon", p["lon"]), norm.inverse_target("lat", p["lat"])
-        path = data.paths.get(name, {})
+        path = data.paths[name] if data.paths else {}
         if path:    # an extension model: its residual plus its kinematic path, as its saved model adds them
             lon, lat = (m + path[task] if task in path else m for task, m in (("lon", lon), ("lat", lat)))
         return np.asarray(p["intent"], np.float32), lon, lat, metrics.evaluate(

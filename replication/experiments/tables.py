@@ -254,7 +254,6 @@ def configure_parser(parser: argparse.ArgumentParser, table: str = "table1") -> 
 
 
 DEEP_MODELS = {m: "model" for m in profiles.ALL_MODELS}
-TRAJECTORY_SOURCES = {**DEEP_MODELS, **{m: "baselines" for m, t in BASELINE_TASKS.items() if "lon" in t}}
 
 
 INTENT_SOURCES = {**DEEP_MODELS, **{m: "baselines" for m in ALARM_BASELINES}}

@@ -19,7 +19,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from replication import datafiles, profiles
+from replication import datafiles, extension, profiles
 from replication.errors import InputError
 from replication.profiles import Profile
 
@@ -116,7 +116,8 @@ def table2_runs(p: Profile) -> list[RunSpec]:
 
 def _cost(r: RunSpec) -> tuple:
     """Longest first, so that ``make -j`` ends with short runs."""
-    return (r.kind != "model", r.model != "tmmoe", -r.duration, r.name)
+    network = extension.EXTENSIONS[r.model].base if r.model in extension.EXTENSIONS else r.model
+    return (r.kind != "model", network != "tmmoe", -r.duration, r.name)
 
 
 def make_fragment(p: Profile) -> str:
