@@ -293,11 +293,27 @@ claims-table: $(STAMP) ## the claims table from the runs done and stored -> resu
 # of the fast Table 1s (made first if missing), window by window.
 EXTENSION_PAPER = $(PAPER_RUNS_$(PROFILE))
 EXTENSION_PAPER_DIR = $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(EXTENSION_PAPER)),$(SURROGATE_DIRS_$(EXTENSION_PAPER))))
-.PHONY: extension extension-table
+.PHONY: extension extension-table extension-goal extension-goal-one
 extension: ## the extension models (not the paper's) and the variant, both processings -> results/extension*/table1.md, goal.md
 	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
 	  $(MAKE) --no-print-directory extension-table PROFILE=$$p && \
 	  $(MAKE) --no-print-directory extension-table PROFILE=$$p-causal || exit $$?; done
+
+extension-goal: ## the goal from the stored runs, the cells not yet computed named; trains no network -> results/extension*/goal.md
+	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
+	  $(MAKE) --no-print-directory extension-goal-one PROFILE=$$p && \
+	  $(MAKE) --no-print-directory extension-goal-one PROFILE=$$p-causal || exit $$?; done
+
+# one processing: the stored runs restored, the baselines runs made (ridge; no network, about 1.5 min each), the goal
+extension-goal-one: $(STAMP)
+	@test -n "$(EXTENSION_PAPER)" || { echo "error: extension-goal-one needs an extension PROFILE (e.g. PROFILE=extension)"; exit 2; }
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RUNS_BASELINES)
+	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
+	$(TMMOE) store restore --profile $(EXTENSION_PAPER) --results-dir $(EXTENSION_PAPER_DIR) \
+	  --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
+	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) --paper-results-dir $(EXTENSION_PAPER_DIR) \
+	  --allow-missing > /dev/null
 
 # one processing: the stored runs restored (the extension's and the fast Table 1's it pairs with), Table 1 of
 # the extension profile, the fast Table 1 (its model runs stored as each finishes), the goal

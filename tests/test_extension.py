@@ -238,6 +238,24 @@ def test_the_goal_names_the_paper_runs_it_lacks(tmp_path):
     assert "make table1 PROFILE=smoke" in err.value.format()
 
 
+def test_a_partial_goal_decides_the_cells_that_are_done_and_names_the_runs_the_others_lack(tmp_path):
+    ext, paper = profiles.EXTENSION_SMOKE, profiles.SMOKE
+    write_fake_runs(tmp_path / "ext", ext, lambda spec: (0.9, 0.5, 0.2), lambda name, spec: 0.8)
+    write_fake_runs(tmp_path / "paper", paper, lambda spec: (0.9, 1.0, 0.2), lambda name, spec: 0.8)
+    (tmp_path / "paper" / "runs" / "tmmoe_6s_vehicle_f1.json").unlink()
+    with pytest.raises(InputError, match="missing"):
+        goal.goal_frame(ext, tmp_path / "ext", paper, tmp_path / "paper")
+    out = goal.write_goal(ext, results_dir=tmp_path / "ext", paper_dir=tmp_path / "paper", allow_missing=True)
+    frame, md = pd.read_csv(tmp_path / "ext" / "goal.csv"), out.read_text()
+    waiting = frame[frame.verdict == goal.NOT_YET]
+    assert set(zip(waiting.split, waiting.model)) == {("vehicle", "tmmoe-cv")} and waiting.a.isna().all()
+    assert (waiting.missing == "tmmoe_6s_vehicle_f1").all()
+    assert "| 6 s | vehicle | TMMOE-CV (extension) | - | - | - | - | not yet computed |" in md
+    cells = len(ext.cell_ids) * len(ext.models)
+    assert f"The goal holds in {cells - 1} of {cells - 1} (D, split, model) cells computed." in md
+    assert "1 cell is not yet computed; the runs they lack: tmmoe_6s_vehicle_f1 (`make extension`)." in md
+
+
 def test_the_notebooks_read_an_extension_profiles_runs():
     from replication.tools import notebook
 

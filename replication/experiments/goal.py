@@ -2,6 +2,7 @@
 
     make table1 PROFILE=fast && make table1 PROFILE=extension    # the runs both sides pair
     tmmoe extension --profile extension      # results/extension/goal.{csv,md}
+    tmmoe extension --allow-missing          # the cells that are done; the others named, not yet computed
 
 The goal, at every D and split: longitudinal RMSE below ridge's (on the last
 step, the best longitudinal baseline of the ``fast`` Table 1), lateral RMSE
@@ -37,6 +38,7 @@ network the extension model is built on (TMMOE for ``tmmoe-cv``). Lon against th
 reported beside the goal (what the path gains), not part of it."""
 GOAL = ((0, "below"), (2, "no worse"), (3, "no worse"))
 """The checks of :data:`CHECKS` the goal is made of, by index."""
+NOT_YET = "not yet computed"
 
 
 def _met(verdict: str, asks: str) -> bool:
@@ -53,8 +55,12 @@ def _same_windows(a: RunPredictions, b: RunPredictions, spec_a, spec_b) -> None:
 
 
 def goal_frame(profile: profiles.Profile, results_dir: Path, paper: profiles.Profile,
-               paper_dir: Path) -> tuple[pd.DataFrame, dict]:
-    """One row per (split, D, extension model, check) and the runs read (for the provenance line)."""
+               paper_dir: Path, allow_missing: bool = False) -> tuple[pd.DataFrame, dict]:
+    """One row per (split, D, extension model, check) and the runs read (for the provenance line).
+
+    With ``allow_missing``, a cell that lacks a run gets rows without values, its verdict
+    ``not yet computed`` and the missing runs named (``missing``), as the claims table does.
+    """
     ext_preds, paper_preds = RunPredictions(results_dir), RunPredictions(paper_dir)
     rows, runs = [], {}
     for split in profile.splits:
@@ -62,12 +68,20 @@ def goal_frame(profile: profiles.Profile, results_dir: Path, paper: profiles.Pro
             if (d, split) not in profile.cell_ids:
                 continue
             base = baseline_specs(profile, d, split)
-            runs.update(ext_preds.runs(base, profile))
+            runs.update(ext_preds.runs(base, profile, allow_missing))
             for model in profile.models:
                 ext = extension.EXTENSIONS[model]
                 mine, theirs = model_specs(profile, model, d, split), model_specs(paper, ext.base, d, split)
-                runs.update(ext_preds.runs(mine, profile))
-                runs.update(paper_preds.runs(theirs, paper))
+                read = {**ext_preds.runs(mine + base, profile, allow_missing),
+                        **paper_preds.runs(theirs, paper, allow_missing)}
+                missing = [s.name for s in mine + theirs + base if s.name not in read]
+                if missing:
+                    rows += [{"split": split, "duration_s": d, "model": model, "task": task, "metric": metric,
+                              "rival": "ridge" if rival == "ridge" else ext.base, "asks": asks,
+                              "verdict": NOT_YET, "met": None, "missing": " ".join(missing)}
+                             for task, metric, rival, asks in CHECKS]
+                    continue
+                runs.update(read)
                 for a, b, c in zip(mine, theirs, base):
                     _same_windows(ext_preds, paper_preds, a, b)
                     _same_windows(ext_preds, ext_preds, a, c)
@@ -79,7 +93,7 @@ def goal_frame(profile: profiles.Profile, results_dir: Path, paper: profiles.Pro
                                  "rival": "ridge" if rival == "ridge" else ext.base, "asks": asks,
                                  "a": rounded(c["a"]), "b": rounded(c["b"]), "diff": rounded(c["diff"]),
                                  "lo": rounded(c["lo"]), "hi": rounded(c["hi"]), "verdict": c["verdict"],
-                                 "met": _met(c["verdict"], asks)})
+                                 "met": _met(c["verdict"], asks), "missing": ""})
     return pd.DataFrame(rows), runs
 
 
@@ -95,8 +109,13 @@ def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profile
              "other. Lon vs the paper's model: what the linear path gains (not part of the goal).", "",
              "| D | Split | Model | Lon RMSE vs ridge | Lon RMSE vs the paper's | Lat RMSE vs the paper's "
              "| Acc vs the paper's | Goal |", "|---|---|---|---|---|---|---|---|"]
-    held = []
+    held, waiting = [], []
     for (split, d, model), g in frame.groupby(["split", "duration_s", "model"], sort=False):
+        label = extension.EXTENSIONS[model].label
+        if g.iloc[0].verdict == NOT_YET:
+            waiting.append(g.iloc[0].missing.split())
+            lines.append(f"| {d} s | {split} | {label} | " + " | ".join(["-"] * len(CHECKS)) + f" | {NOT_YET} |")
+            continue
         cells = []
         for task, metric, rival, asks in CHECKS:
             r = g[(g.task == task) & (g.rival == ("ridge" if rival == "ridge" else extension.EXTENSIONS[model].base))]
@@ -104,10 +123,13 @@ def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profile
             cells.append(f"{r.a:.4f} vs {r.b:.4f}, {r['diff']:+.4f} [{r.lo:+.4f}, {r.hi:+.4f}] {r.verdict}")
         met = all(g.iloc[i].met for i, _ in GOAL)
         held.append(met)
-        lines.append(f"| {d} s | {split} | {extension.EXTENSIONS[model].label} | " + " | ".join(cells)
-                     + f" | {'holds' if met else 'not met'} |")
-    lines += ["", f"The goal holds in {sum(held)} of {len(held)} (D, split, model) cells.", ""]
-    return "\n".join(lines)
+        lines.append(f"| {d} s | {split} | {label} | " + " | ".join(cells) + f" | {'holds' if met else 'not met'} |")
+    lines += ["", f"The goal holds in {sum(held)} of {len(held)} (D, split, model) cells computed."]
+    if waiting:
+        names = sorted({n for w in waiting for n in w})
+        are = "cell is" if len(waiting) == 1 else "cells are"
+        lines += [f"{len(waiting)} {are} not yet computed; the runs they lack: {', '.join(names)} (`make extension`)."]
+    return "\n".join(lines + [""])
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -115,21 +137,24 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--results-dir", default=None, help="its runs (default: the profile's)")
     parser.add_argument("--paper-results-dir", default=None,
                         help="the runs of the paper's models it pairs with (default: that profile's)")
+    parser.add_argument("--allow-missing", action="store_true",
+                        help="decide the cells whose runs are done, the others marked not yet computed")
 
 
 def command(args: argparse.Namespace) -> int:
     """``tmmoe extension``: the parsed arguments handed to :func:`write_goal`."""
-    write_goal(profiles.get_profile(args.profile), results_dir=args.results_dir, paper_dir=args.paper_results_dir)
+    write_goal(profiles.get_profile(args.profile), results_dir=args.results_dir, paper_dir=args.paper_results_dir,
+               allow_missing=args.allow_missing)
     return 0
 
 
 def write_goal(profile: profiles.Profile, *, results_dir: str | Path | None = None,
-               paper_dir: str | Path | None = None) -> Path:
+               paper_dir: str | Path | None = None, allow_missing: bool = False) -> Path:
     """``goal.{csv,md}`` in the extension profile's results; returns the Markdown file."""
     paper = profiles.paper_runs_profile(profile)
     results_dir = Path(profiles.default_dir("results", profile) if results_dir is None else results_dir)
     paper_dir = Path(profiles.default_dir("results", paper) if paper_dir is None else paper_dir)
-    frame, runs = goal_frame(profile, results_dir, paper, paper_dir)
+    frame, runs = goal_frame(profile, results_dir, paper, paper_dir, allow_missing)
     md = goal_markdown(frame, profile, paper, provenance_note(runs, versions.environment()))
     io.write_csv(results_dir / "goal.csv", frame)
     io.write_text(results_dir / "goal.md", md)
