@@ -40,12 +40,16 @@ from replication import config, io
 from replication.errors import InputError
 
 DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
-             Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md")
+             Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md",
+             Path("docs") / "extension.md")
+EXTENSION_GOALS = ("results/extension/goal.md", "results/extension-causal/goal.md",
+                   "results/extension-lon/goal.md", "results/extension-lon-causal/goal.md")
+"""The extension's goal pages (docs/extension.md), one per extension profile."""
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
               "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md",
-              "results/claims/claims.md")
+              "results/claims/claims.md", *EXTENSION_GOALS)
 """Generated sources made from trained runs: each names the commit of its runs."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
@@ -85,8 +89,7 @@ RUN_KIND_EXCLUDES = {
 valid (the Makefile's run rules do not depend on it either; tests/test_readme.py checks each against the
 imports of its entry module in :data:`RUN_KIND_ENTRY`)."""
 OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py",
-                "results/extension/goal.md": "replication/experiments/goal.py",
-                "results/extension-causal/goal.md": "replication/experiments/goal.py"}
+                **{goal: "replication/experiments/goal.py" for goal in EXTENSION_GOALS}}
 """Modules that render one table only (no run and no other table's rendering imports them): a change there
 is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
