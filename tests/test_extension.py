@@ -252,8 +252,8 @@ def test_a_partial_goal_decides_the_cells_that_are_done_and_names_the_runs_the_o
     assert (waiting.missing == "tmmoe_6s_vehicle_f1").all()
     assert "| 6 s | vehicle | TMMOE-CV (extension) | - | - | - | - | not yet computed |" in md
     cells = len(ext.cell_ids) * len(ext.models)
-    assert f"The goal holds in {cells - 1} of {cells - 1} (D, split, model) cells computed." in md
-    assert "1 cell is not yet computed; the runs they lack: tmmoe_6s_vehicle_f1 (`make extension`)." in md
+    assert (f"The goal holds in {cells - 1} of {cells - 1} (D, split, model) cells computed. 1 cell is not yet "
+            "computed; the runs they lack: tmmoe_6s_vehicle_f1 (`make extension`).") in md
 
 
 def test_the_notebooks_read_an_extension_profiles_runs():

@@ -124,12 +124,12 @@ def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profile
         met = all(g.iloc[i].met for i, _ in GOAL)
         held.append(met)
         lines.append(f"| {d} s | {split} | {label} | " + " | ".join(cells) + f" | {'holds' if met else 'not met'} |")
-    lines += ["", f"The goal holds in {sum(held)} of {len(held)} (D, split, model) cells computed."]
+    summary = f"The goal holds in {sum(held)} of {len(held)} (D, split, model) cells computed."
     if waiting:
         names = sorted({n for w in waiting for n in w})
         are = "cell is" if len(waiting) == 1 else "cells are"
-        lines += [f"{len(waiting)} {are} not yet computed; the runs they lack: {', '.join(names)} (`make extension`)."]
-    return "\n".join(lines + [""])
+        summary += f" {len(waiting)} {are} not yet computed; the runs they lack: {', '.join(names)} (`make extension`)."
+    return "\n".join(lines + ["", summary, ""])
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
