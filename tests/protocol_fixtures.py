@@ -90,6 +90,21 @@ def make_data_dir(data_dir: Path, durations=(3, 6, 9), **kwargs) -> Path:
 FAKE_VEHICLES, FAKE_WINDOWS = 40, 5   # the test set of every fake run
 
 
+def train_smoke_run(base: Path, profile, model: str) -> dict:
+    """One run of ``model`` at 3 s (random split, fold 0) on a toy data directory under ``base``: its
+    result path, model path, samples path and saved predictions (it trains: its tests are slow)."""
+    from replication.experiments import run
+    from replication.scheduling.plan import RunFiles
+
+    data = make_data_dir(base / "data", durations=(3,), n_vehicles=30, windows=4)
+    out = base / "runs" / f"{model}_3s_random_f0.json"
+    assert run.run_model(profile, model, 3, "random", 0, out=out, data_dir=data) == 0
+    with np.load(RunFiles.of(out).predictions) as z:
+        saved = {k: z[k] for k in z.files}
+    return {"result": out, "model": RunFiles.of(out).model, "samples": data / "samples_3s.npz",
+            "saved": saved, "dir": base}
+
+
 def _fake_test_set():
     """Truths of the fake runs' test set: 40 vehicles x 5 windows, a third of them lane changers."""
     gen = config.rng("test-fixture", "fake-test-set")

@@ -17,13 +17,12 @@ import pytest
 
 import replication
 from layer_testing import assert_round_trip, run_layer_test
-from protocol_fixtures import make_data_dir, write_fake_runs
+from protocol_fixtures import make_data_dir, train_smoke_run, write_fake_runs
 from replication import cli, extension, profiles
 from replication.errors import InputError
 from replication.experiments import baselines, dataset, goal, run
 from replication.experiments.normalise import Standardiser
 from replication.models import KinematicPath, ScaledPredictor, build_lstm, build_tmmoe, scaled_predictor
-from replication.scheduling.plan import RunFiles
 
 TOL = 1e-4  # m and probability: float32 noise of the same graph on the same machine
 NAMES = ["lon", "lat", "v_lon", "v_lat"]
@@ -129,13 +128,7 @@ def test_the_extension_trains_on_the_residual_over_its_path(tmp_path):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """One smoke tmmoe-cv run (3 s) with its files (it trains: the tests that use it are slow)."""
-    base = tmp_path_factory.mktemp("extension")
-    data = make_data_dir(base / "data", durations=(3,), n_vehicles=30, windows=4)
-    out = base / "runs" / "tmmoe-cv_3s_random_f0.json"
-    assert run.run_model(profiles.EXTENSION_SMOKE, "tmmoe-cv", 3, "random", 0, out=out, data_dir=data) == 0
-    with np.load(RunFiles.of(out).predictions) as z:
-        saved = {k: z[k] for k in z.files}
-    return {"result": out, "samples": data / "samples_3s.npz", "saved": saved}
+    return train_smoke_run(tmp_path_factory.mktemp("extension"), profiles.EXTENSION_SMOKE, "tmmoe-cv")
 
 
 @pytest.mark.slow

@@ -19,8 +19,7 @@ import pytest
 
 import replication
 from layer_testing import assert_round_trip, run_layer_test
-from protocol_fixtures import make_data_dir
-from replication.scheduling.plan import RunFiles
+from protocol_fixtures import make_data_dir, train_smoke_run
 from replication import cli, config, profiles
 from replication.serving import predict
 from replication.errors import InputError
@@ -35,16 +34,7 @@ TOL = 1e-4  # m and probability: float32 noise of the same graph on the same mac
 def trained(tmp_path_factory):
     """One smoke TMMOE run (3 s) with its result, model and predictions files (it trains:
     the tests that use it are marked slow)."""
-    from replication.experiments import run
-
-    base = tmp_path_factory.mktemp("predict")
-    data = make_data_dir(base / "data", durations=(3,), n_vehicles=30, windows=4)
-    out = base / "runs" / "tmmoe_3s_random_f0.json"
-    assert run.run_model(profiles.SMOKE, "tmmoe", 3, "random", 0, out=out, data_dir=data) == 0
-    with np.load(RunFiles.of(out).predictions) as z:
-        saved = {k: z[k] for k in z.files}
-    return {"result": out, "model": RunFiles.of(out).model, "samples": data / "samples_3s.npz",
-            "saved": saved, "dir": base}
+    return train_smoke_run(tmp_path_factory.mktemp("predict"), profiles.SMOKE, "tmmoe")
 
 
 def _toy_statistics(features=3):
