@@ -293,6 +293,10 @@ claims-table: $(STAMP) ## the claims table from the runs done and stored -> resu
 # of the fast Table 1s (made first if missing), window by window.
 EXTENSION_PAPER = $(PAPER_RUNS_$(PROFILE))
 EXTENSION_PAPER_DIR = $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(EXTENSION_PAPER)),$(SURROGATE_DIRS_$(EXTENSION_PAPER))))
+# the stored runs of the extension PROFILE and of the fast profile it pairs with, restored before anything trains
+EXTENSION_RESTORE = $(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) \
+  --store-dir $(STORE_ROOT)/$(PROFILE) && $(TMMOE) store restore --profile $(EXTENSION_PAPER) \
+  --results-dir $(EXTENSION_PAPER_DIR) --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
 .PHONY: extension extension-table extension-goal extension-goal-one
 extension: ## the extension models (not the paper's) and the variant, both processings -> results/extension*/table1.md, goal.md
 	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
@@ -309,9 +313,7 @@ extension-goal-one: $(STAMP)
 	@test -n "$(EXTENSION_PAPER)" || { echo "error: extension-goal-one needs an extension PROFILE (e.g. PROFILE=extension)"; exit 2; }
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RUNS_BASELINES)
-	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
-	$(TMMOE) store restore --profile $(EXTENSION_PAPER) --results-dir $(EXTENSION_PAPER_DIR) \
-	  --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
+	$(EXTENSION_RESTORE)
 	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) --paper-results-dir $(EXTENSION_PAPER_DIR) \
 	  --allow-missing > /dev/null
 
@@ -320,9 +322,7 @@ extension-goal-one: $(STAMP)
 extension-table: $(STAMP)
 	@test -n "$(EXTENSION_PAPER)" || { echo "error: extension-table needs an extension PROFILE (e.g. PROFILE=extension)"; exit 2; }
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
-	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
-	$(TMMOE) store restore --profile $(EXTENSION_PAPER) --results-dir $(EXTENSION_PAPER_DIR) \
-	  --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
+	$(EXTENSION_RESTORE)
 	@$(MAKE) --no-print-directory table1 PROFILE=$(PROFILE)
 	@$(MAKE) --no-print-directory table1 PROFILE=$(EXTENSION_PAPER) STORE_RUNS=1
 	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) --paper-results-dir $(EXTENSION_PAPER_DIR)
