@@ -70,6 +70,12 @@ EXTENSIONS: dict[str, Extension] = {
 (``-cv``), or on the longitudinal position only (``-cv-lon``)."""
 
 
+def network_of(model: str) -> str:
+    """The paper's network a model trains: itself, or an extension model's base (``tmmoe-cv`` -> ``tmmoe``)."""
+    ext = EXTENSIONS.get(model)
+    return model if ext is None else ext.base
+
+
 def horizon_times() -> np.ndarray:
     """(30,) float32 prediction times 0.1 ... 3.0 s after the window end."""
     return (np.arange(1, config.HORIZON_STEPS + 1) / config.STEP_HZ).astype(np.float32)

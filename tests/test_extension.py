@@ -122,7 +122,7 @@ def test_the_extension_trains_on_the_residual_over_its_path(tmp_path):
     variant = run.prepare(profiles.EXTENSION_SMOKE, "tmmoe-cv-lon", 3, "random", 0, data)
     np.testing.assert_array_equal(variant.xy_fit[1]["lat"], paper.xy_fit[1]["lat"])   # lat: the paper's targets
     np.testing.assert_array_equal(variant.xy_fit[1]["lon"], ext.xy_fit[1]["lon"])
-    assert run.network_of("tmmoe-cv") == "tmmoe" and run.network_of("lstm") == "lstm"
+    assert extension.network_of("tmmoe-cv") == "tmmoe" and extension.network_of("lstm") == "lstm"
 
 
 @pytest.fixture(scope="module")

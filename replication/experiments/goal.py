@@ -68,7 +68,6 @@ def goal_frame(profile: profiles.Profile, results_dir: Path, paper: profiles.Pro
             if (d, split) not in profile.cell_ids:
                 continue
             base = baseline_specs(profile, d, split)
-            runs.update(ext_preds.runs(base, profile, allow_missing))
             for model in profile.models:
                 ext = extension.EXTENSIONS[model]
                 mine, theirs = model_specs(profile, model, d, split), model_specs(paper, ext.base, d, split)

@@ -159,19 +159,13 @@ def prepare(profile: Profile, model: str, duration: int, split: str, fold: int, 
     return Prepared(samples, fit, val, test, norm, xy("fit", fit), xy("val", val), xy("test", test), paths)
 
 
-def network_of(model: str) -> str:
-    """The paper's network a model trains: itself, or an extension model's base (``tmmoe-cv`` -> ``tmmoe``)."""
-    ext = extension.EXTENSIONS.get(model)
-    return model if ext is None else ext.base
-
-
 def build(profile: Profile, model: str, example: np.ndarray):
     """Step 2: the network and its trainer (eq. 16's loss), built on ``example`` (one standardised
     window), with Adam's slots created. An extension model trains its base network (its residual)."""
     from replication import models
 
     input_shape = example.shape[1:]
-    model = network_of(model)
+    model = extension.network_of(model)
     if model == "tmmoe":
         net = models.build_tmmoe(input_shape, **dict(profile.tmmoe_kwargs))
     else:
@@ -314,7 +308,7 @@ def train_and_evaluate(profile: Profile, model: str, duration: int, split: str, 
 
     set_threads(tf, profile.threads)
     # an extension model starts from its base network's seed: the same initial weights and batches
-    seed = config.set_global_seed(run_seed(network_of(model), duration, split, fold, drop))
+    seed = config.set_global_seed(run_seed(extension.network_of(model), duration, split, fold, drop))
     net, trainer = build(profile, model, data.xy_fit[0][:1])
     log, weights = fit(trainer, data, profile, files, verbose)
     predicted = evaluate(net, data, profile.batch_size)

@@ -116,8 +116,7 @@ def table2_runs(p: Profile) -> list[RunSpec]:
 
 def _cost(r: RunSpec) -> tuple:
     """Longest first, so that ``make -j`` ends with short runs."""
-    network = extension.EXTENSIONS[r.model].base if r.model in extension.EXTENSIONS else r.model
-    return (r.kind != "model", network != "tmmoe", -r.duration, r.name)
+    return (r.kind != "model", extension.network_of(r.model) != "tmmoe", -r.duration, r.name)
 
 
 def make_fragment(p: Profile) -> str:
