@@ -292,21 +292,28 @@ claims-table: $(STAMP) ## the claims table from the runs done and stored -> resu
 # finishes (restored before anything trains); their goal is decided against ridge and the paper's models
 # of the fast Table 1s (made first if missing), window by window.
 EXTENSION_PAPER = $(PAPER_RUNS_$(PROFILE))
-EXTENSION_PAPER_DIR = $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(EXTENSION_PAPER)),$(SURROGATE_DIRS_$(EXTENSION_PAPER))))
+# the results directory of profile $(1) (the real dataset's with CITYSIM_DIR= or SOURCE_DIR=)
+RESULTS_OF = $(word 2,$(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(1)),$(SURROGATE_DIRS_$(1))))
+EXTENSION_PAPER_DIR = $(call RESULTS_OF,$(EXTENSION_PAPER))
+EXTENSION_PROFILES = $(foreach p,$(EXTENSION) $(EXTENSION_VARIANTS),$(p) $(p)-causal)
+EXTENSION_SUMMARY = $(call RESULTS_OF,$(EXTENSION))/goal-summary.md
 # the stored runs of the extension PROFILE and of the fast profile it pairs with, restored before anything trains
 EXTENSION_RESTORE = $(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) \
   --store-dir $(STORE_ROOT)/$(PROFILE) && $(TMMOE) store restore --profile $(EXTENSION_PAPER) \
   --results-dir $(EXTENSION_PAPER_DIR) --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
-.PHONY: extension extension-table extension-goal extension-goal-one
+.PHONY: extension extension-table extension-goal extension-goal-one extension-summary
 extension: ## the extension models (not the paper's) and the variant, both processings -> results/extension*/table1.md, goal.md
-	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
-	  $(MAKE) --no-print-directory extension-table PROFILE=$$p && \
-	  $(MAKE) --no-print-directory extension-table PROFILE=$$p-causal || exit $$?; done
+	@for p in $(EXTENSION_PROFILES); do $(MAKE) --no-print-directory extension-table PROFILE=$$p || exit $$?; done
+	@$(MAKE) --no-print-directory extension-summary
 
 extension-goal: ## the goal from the stored runs, the cells not yet computed named; trains no network -> results/extension*/goal.md
-	@for p in $(EXTENSION) $(EXTENSION_VARIANTS); do \
-	  $(MAKE) --no-print-directory extension-goal-one PROFILE=$$p && \
-	  $(MAKE) --no-print-directory extension-goal-one PROFILE=$$p-causal || exit $$?; done
+	@for p in $(EXTENSION_PROFILES); do $(MAKE) --no-print-directory extension-goal-one PROFILE=$$p || exit $$?; done
+	@$(MAKE) --no-print-directory extension-summary
+
+extension-summary: $(STAMP) ## every extension profile's goal on one page, from the runs there are -> results/extension/goal-summary.md
+	$(TMMOE) extension-summary $(foreach p,$(EXTENSION_PROFILES),--goal $(p) $(call RESULTS_OF,$(p)) \
+	  $(call RESULTS_OF,$(PAPER_RUNS_$(p)))) --out $(EXTENSION_SUMMARY) > /dev/null
+	@cat $(EXTENSION_SUMMARY)
 
 # one processing: the stored runs restored, the baselines runs made (ridge; no network, about 1.5 min each), the goal
 extension-goal-one: $(STAMP)

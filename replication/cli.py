@@ -61,6 +61,8 @@ COMMANDS: dict[str, Command] = {
                       "the paper's claims on three models per cell, with a two-level bootstrap (make claims)"),
     "extension": Command(goal.configure_parser, goal.command,
                          "whether the extension models (not the paper's) reach their goal against ridge and TMMOE"),
+    "extension-summary": Command(goal.configure_summary_parser, goal.summary_command,
+                                 "every extension profile's goal on one page (the cells not yet computed marked)"),
     "store": Command(store.configure_parser, store.command,
                      "keep finished runs in the repository (store/PROFILE/) and restore them"),
     "lookahead": Command(lookahead.configure_parser, lookahead.command,

@@ -249,6 +249,21 @@ def test_a_partial_goal_decides_the_cells_that_are_done_and_names_the_runs_the_o
             "computed; the runs they lack: tmmoe_6s_vehicle_f1 (`make extension`).") in md
 
 
+def test_the_summary_shows_each_cell_holding_or_the_checks_it_misses_and_marks_the_cells_not_computed(tmp_path):
+    ext, paper = profiles.EXTENSION_SMOKE, profiles.SMOKE
+    write_fake_runs(tmp_path / "ext", ext, lambda spec: (0.9, 0.5 if spec.split == "random" else 0.9, 0.2),
+                    lambda name, spec: 0.8)
+    write_fake_runs(tmp_path / "paper", paper, lambda spec: (0.9, 1.0, 0.2), lambda name, spec: 0.8)
+    (tmp_path / "paper" / "runs" / "lstm_6s_random_f1.json").unlink()
+    out = goal.write_summary([(ext.name, tmp_path / "ext", tmp_path / "paper")], tmp_path / "summary.md")
+    md = out.read_text()
+    assert "| Inputs | D | Split | `tmmoe-cv` | `lstm-cv` |" in md
+    assert "| paper's | 6 s | random | holds (lon vs ridge -0.3000) | - |" in md
+    assert "| paper's | 6 s | vehicle | not met: lon vs ridge +0.1000 worse | not met: lon vs ridge +0.1000 worse |" in md
+    assert "The goal holds in 1 of 3 cells computed (`tmmoe-cv` 1 of 2; `lstm-cv` 0 of 1); 1 not yet computed." in md
+    assert md.splitlines()[2].startswith("Made from model runs of commit")
+
+
 def test_the_notebooks_read_an_extension_profiles_runs():
     from replication.tools import notebook
 

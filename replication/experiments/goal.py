@@ -3,6 +3,7 @@
     make table1 PROFILE=fast && make table1 PROFILE=extension    # the runs both sides pair
     tmmoe extension --profile extension      # results/extension/goal.{csv,md}
     tmmoe extension --allow-missing          # the cells that are done; the others named, not yet computed
+    tmmoe extension-summary --goal extension results/extension results ...   # every profile on one page
 
 The goal, at every D and split: longitudinal RMSE below ridge's (on the last
 step, the best longitudinal baseline of the ``fast`` Table 1), lateral RMSE
@@ -129,6 +130,83 @@ def goal_markdown(frame: pd.DataFrame, profile: profiles.Profile, paper: profile
         are = "cell is" if len(waiting) == 1 else "cells are"
         summary += f" {len(waiting)} {are} not yet computed; the runs they lack: {', '.join(names)} (`make extension`)."
     return "\n".join(lines + ["", summary, ""])
+
+
+SUMMARY_CHECK = {("lon", "ridge"): "lon vs ridge", ("lat", "paper"): "lat", ("intent", "paper"): "acc"}
+"""The goal's checks (:data:`GOAL`) as the summary names one that fails."""
+
+
+def summary_cell(g: pd.DataFrame) -> str:
+    """One (D, split, model) cell of the summary: ``holds (lon vs ridge -0.0626)``, ``not met: lat +0.0121
+    worse``, or ``-`` when it is not yet computed."""
+    if g.iloc[0].verdict == NOT_YET:
+        return "-"
+    rows = [g.iloc[i] for i, _ in GOAL]
+    failed = [r for r in rows if not r.met]
+    shown = failed or rows[:1]
+    text = ", ".join(f"{SUMMARY_CHECK[(r.task, 'ridge' if r.rival == 'ridge' else 'paper')]} {r['diff']:+.4f}"
+                     + (f" {r.verdict}" if failed else "") for r in shown)
+    return f"not met: {text}" if failed else f"holds ({text})"
+
+
+def summary_markdown(goals: list[tuple[profiles.Profile, pd.DataFrame]], notes: list[str]) -> str:
+    """Every extension profile's goal on one page: rows (inputs, D, split), a column per extension model."""
+    models = list(dict.fromkeys(m for p, _ in goals for m in p.models))
+    lines = ["# Where the extension reaches its goal (every extension model, both processings)", "", *notes, "",
+             "The extension models are not the paper's (docs/extension.md): `-cv` adds a constant-velocity path "
+             "to both positions, `-cv-lon` to the longitudinal position only. A cell holds when lon RMSE is below "
+             "ridge's and lat RMSE and accuracy are no worse than the paper's model the extension is built on "
+             "(paired bootstrap over the test vehicles, extension minus rival); it shows lon vs ridge where it "
+             "holds and the checks it misses where it does not; - : not yet computed. Every interval: the goal "
+             "pages (docs/extension.md).", "",
+             "| Inputs | D | Split | " + " | ".join(f"`{m}`" for m in models) + " |",
+             "|---|---|---|" + "---|" * len(models)]
+    cells: dict[tuple, dict[str, str]] = {}
+    for profile, frame in goals:
+        inputs = "causal" if profile.inputs == "causal" else "paper's"
+        for (split, d, model), g in frame.groupby(["split", "duration_s", "model"], sort=False):
+            cells.setdefault((inputs, split, d), {})[model] = summary_cell(g)
+    order = sorted(cells, key=lambda k: (k[0] != "paper's", k[1] != "random", k[2]))
+    for inputs, split, d in order:
+        row = cells[(inputs, split, d)]
+        lines.append(f"| {inputs} | {d} s | {split} | " + " | ".join(row.get(m, "-") for m in models) + " |")
+    done = [c for row in cells.values() for c in row.values() if c != "-"]
+    held = sum(c.startswith("holds") for c in done)
+    by_model = "; ".join(f"`{m}` {sum(row.get(m, '-').startswith('holds') for row in cells.values())} of "
+                         f"{sum(row.get(m, '-') != '-' for row in cells.values())}" for m in models)
+    lines += ["", f"The goal holds in {held} of {len(done)} cells computed ({by_model}); "
+              f"{sum(len(row) for row in cells.values()) - len(done)} not yet computed.", ""]
+    return "\n".join(lines)
+
+
+def write_summary(goals: list[tuple[str, str | Path, str | Path]], out: str | Path) -> Path:
+    """``out`` (Markdown): the goal of each ``(extension profile, its results, the paper's runs' results)``,
+    cells without their runs marked not yet computed."""
+    frames, runs = [], {}
+    for name, results_dir, paper_dir in goals:
+        profile = profiles.get_profile(name)
+        frame, read = goal_frame(profile, Path(results_dir), profiles.paper_runs_profile(profile), Path(paper_dir),
+                                 allow_missing=True)
+        frames.append((profile, frame))
+        runs.update({f"{results_dir}:{paper_dir}:{run}": r for run, r in read.items()})
+    md = summary_markdown(frames, provenance_note(runs, versions.environment()))
+    io.write_text(Path(out), md)
+    print(md)
+    return Path(out)
+
+
+def configure_summary_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--goal", nargs=3, action="append", required=True,
+                        metavar=("PROFILE", "RESULTS_DIR", "PAPER_RESULTS_DIR"),
+                        help="an extension profile, its runs and the runs of the paper's models it pairs with "
+                             "(repeat for each profile)")
+    parser.add_argument("--out", required=True, help="the Markdown page to write")
+
+
+def summary_command(args: argparse.Namespace) -> int:
+    """``tmmoe extension-summary``: the parsed arguments handed to :func:`write_summary`."""
+    write_summary([tuple(g) for g in args.goal], args.out)
+    return 0
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

@@ -42,7 +42,7 @@ from replication.errors import InputError
 DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
              Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md",
              Path("docs") / "extension.md")
-EXTENSION_GOALS = ("results/extension/goal.md", "results/extension-causal/goal.md",
+EXTENSION_GOALS = ("results/extension/goal-summary.md", "results/extension/goal.md", "results/extension-causal/goal.md",
                    "results/extension-lon/goal.md", "results/extension-lon-causal/goal.md")
 """The extension's goal pages (docs/extension.md), one per extension profile."""
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
