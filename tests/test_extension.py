@@ -262,6 +262,9 @@ def test_the_summary_shows_each_cell_holding_or_the_checks_it_misses_and_marks_t
     assert "| paper's | 6 s | vehicle | not met: lon vs ridge +0.1000 worse | not met: lon vs ridge +0.1000 worse |" in md
     assert "The goal holds in 1 of 3 cells computed (`tmmoe-cv` 1 of 2; `lstm-cv` 0 of 1); 1 not yet computed." in md
     assert md.splitlines()[2].startswith("Made from model runs of commit")
+    with pytest.raises(InputError, match="has no paper runs") as err:
+        goal.write_summary([("smoke", tmp_path / "ext", tmp_path / "paper")], tmp_path / "other.md")
+    assert err.value.column == "--goal" and not (tmp_path / "other.md").exists()
 
 
 def test_the_notebooks_read_an_extension_profiles_runs():

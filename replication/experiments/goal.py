@@ -184,9 +184,12 @@ def write_summary(goals: list[tuple[str, str | Path, str | Path]], out: str | Pa
     cells without their runs marked not yet computed."""
     frames, runs = [], {}
     for name, results_dir, paper_dir in goals:
-        profile = profiles.get_profile(name)
-        frame, read = goal_frame(profile, Path(results_dir), profiles.paper_runs_profile(profile), Path(paper_dir),
-                                 allow_missing=True)
+        try:
+            profile = profiles.get_profile(name)
+            paper = profiles.paper_runs_profile(profile)
+        except InputError as exc:   # named by the flag this command reads it from
+            raise InputError(exc.message, column="--goal", hint=exc.hint) from None
+        frame, read = goal_frame(profile, Path(results_dir), paper, Path(paper_dir), allow_missing=True)
         frames.append((profile, frame))
         runs.update({f"{results_dir}:{paper_dir}:{run}": r for run, r in read.items()})
     md = summary_markdown(frames, provenance_note(runs, versions.environment()))
