@@ -96,13 +96,23 @@ USES_TENSORFLOW = frozenset({"run", "predict", "bench", "control", "runs", "tabl
 """Commands that load a model: TensorFlow is imported first, without its start-up lines on stderr."""
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's, but a hyphenated word (``two-level``, ``make table1``'s flags) is never split across lines."""
+
+    def _split_lines(self, text, width):
+        import textwrap
+
+        return textwrap.wrap(self._whitespace_matcher.sub(" ", text).strip(), width, break_on_hyphens=False)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tmmoe", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="tmmoe", description=__doc__.split("\n\n")[0],
+                                     formatter_class=_HelpFormatter)
     parser.add_argument("--version", action="store_true",
                         help="print the package, Python and library versions and the git commit, then exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, cmd in COMMANDS.items():
-        p = sub.add_parser(name, help=cmd.help, description=cmd.help)
+        p = sub.add_parser(name, help=cmd.help, description=cmd.help, formatter_class=_HelpFormatter)
         cmd.configure(p)
         p.set_defaults(_run=cmd.run)
     return parser

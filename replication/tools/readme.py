@@ -44,7 +44,7 @@ DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "dat
              Path("docs") / "extension.md")
 EXTENSION_GOALS = ("results/extension/goal-summary.md", "results/extension/goal.md", "results/extension-causal/goal.md",
                    "results/extension-lon/goal.md", "results/extension-lon-causal/goal.md")
-"""The extension's goal pages (docs/extension.md), one per extension profile."""
+"""The extension's goal: its summary (README) and its pages (docs/extension.md), one per extension profile."""
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
