@@ -97,7 +97,7 @@ USES_TENSORFLOW = frozenset({"run", "predict", "bench", "control", "runs", "tabl
 
 
 class _HelpFormatter(argparse.HelpFormatter):
-    """argparse's, but a hyphenated word (``two-level``, ``make table1``'s flags) is never split across lines."""
+    """argparse's, but a hyphenated word (``two-level``, ``--results-dir``) is never split across lines."""
 
     def _split_lines(self, text, width):
         import textwrap
