@@ -201,7 +201,7 @@ $(TABLE1_FILES) &: $(RUNS_TABLE1) $(RUNS_BASELINES) $(TABLE_DEPS) $(PROFILE_SAMP
 $(RESULTS_DIR)/table2.csv $(RESULTS_DIR)/table2.md &: $(RUNS_TABLE2) $(TABLE_DEPS)
 	$(TMMOE) table2 --profile $(PROFILE) --results-dir $(RESULTS_DIR) --quiet
 
-.PHONY: runs baselines table1 table2 tables control
+.PHONY: runs baselines table1 table1-stored table2 tables control
 runs: $(RUNS_TABLE1) $(RUNS_TABLE2) ## train and evaluate every model run of the profile (RESULTS_DIR/runs/)
 baselines: $(RUNS_BASELINES) ## constant velocity/acceleration, ridge, majority class, logistic regression
 
@@ -214,6 +214,13 @@ VERIFY_RUNS   = $(MAKE) --no-print-directory $(STAMP) && \
 table1: ## Table 1 (TMMOE, LSTM, baselines; both splits) -> RESULTS_DIR/table1.{csv,md}, horizons.*, anticipation.*
 	@$(call ENGINE_RUNS,--table table1)
 	@$(call VERIFY_RUNS,--table table1)
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
+	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/horizons.md $(RESULTS_DIR)/anticipation.md
+
+# Table 1 from runs that may have come from store/ (make extension): a stored TMMOE run has no .keras (the store
+# keeps a model under 1 MB only, replication/scheduling/store.py) and no table reads one, so VERIFY_RUNS' model
+# check is left out; `tmmoe table1` checks every file it reads against its run's digests
+table1-stored: $(STAMP)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/horizons.md $(RESULTS_DIR)/anticipation.md
 
@@ -330,8 +337,8 @@ extension-table: $(STAMP)
 	@test -n "$(EXTENSION_PAPER)" || { echo "error: extension-table needs an extension PROFILE (e.g. PROFILE=extension)"; exit 2; }
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
 	$(EXTENSION_RESTORE)
-	@$(MAKE) --no-print-directory table1 PROFILE=$(PROFILE)
-	@$(MAKE) --no-print-directory table1 PROFILE=$(EXTENSION_PAPER) STORE_RUNS=1
+	@$(MAKE) --no-print-directory table1-stored PROFILE=$(PROFILE)
+	@$(MAKE) --no-print-directory table1-stored PROFILE=$(EXTENSION_PAPER) STORE_RUNS=1
 	$(TMMOE) extension --profile $(PROFILE) --results-dir $(RESULTS_DIR) --paper-results-dir $(EXTENSION_PAPER_DIR)
 	@cat $(RESULTS_DIR)/goal.md
 

@@ -308,7 +308,8 @@ def test_make_extension_stores_the_model_runs_it_pairs_with_and_a_plain_table1_s
     (tmp_path / ".done").touch()
     plan = dry("extension-table", "PROFILE=extension-smoke")
     assert f"store restore --profile smoke --results-dir results/smoke --store-dir {tmp_path}/store/smoke" in plan
-    assert "table1 PROFILE=smoke STORE_RUNS=1" in plan
+    assert "table1-stored PROFILE=smoke STORE_RUNS=1" in plan       # stored TMMOE runs carry no model
+    assert "table1-stored PROFILE=extension-smoke" in plan
 
     def puts(run, *extra):
         out = dry(f"{tmp_path}/r/runs/{run}", f"RESULTS_DIR={tmp_path}/r", *extra)

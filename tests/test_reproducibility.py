@@ -71,3 +71,35 @@ def test_damaged_run_files_stop_make_table1_naming_the_file_and_the_rebuild(tmp_
     shutil.copy2(runs["a"] / "runs" / pred.name, pred)
     ok = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env(), timeout=600)
     assert ok.returncode == 0 and "verify-runs:" in ok.stdout and "Table 1" in ok.stdout, ok.stderr[-2000:]
+
+
+def test_runs_back_from_the_store_without_their_model_make_the_same_table1(tmp_path_factory, tmp_path):
+    """A stored TMMOE run comes back without its ``.keras`` (the store keeps a model under 1 MB only):
+    ``make table1`` refuses it by name, ``make table1-stored`` (``make extension``'s) makes the same table."""
+    import shutil
+
+    runs = smoke_table1(tmp_path_factory)
+    copy = tmp_path / "results"
+    shutil.copytree(runs["a"], copy)
+    models = sorted((copy / "runs").glob("tmmoe_*.keras"))
+    assert models
+    for model in models:
+        model.unlink()
+    (copy / "table1.md").unlink()                    # make must render it again
+    args = ["PROFILE=smoke", "JOBS=1", f"DATA_DIR={runs['data']}", f"RESULTS_DIR={copy}",
+            f"CITYSIM_DIR={runs['data'].parent / 'no-csv'}"]
+
+    def make(target):
+        return subprocess.run(["make", "--no-print-directory", target, *args], cwd=ROOT, capture_output=True,
+                              text=True, env=env(), timeout=600)
+
+    refused = make("table1")
+    errors = [ln for ln in refused.stderr.splitlines() if ln.startswith("error: ")]
+    assert refused.returncode != 0 and len(errors) == 1 and "the run's model file is missing" in errors[0], \
+        refused.stderr[-2000:]
+    assert not (copy / "table1.md").exists()
+    ok = make("table1-stored")
+    assert ok.returncode == 0, ok.stdout[-2000:] + ok.stderr[-2000:]
+    assert "tmmoe run " not in ok.stdout and "Table 1" in ok.stdout     # nothing trained again
+    assert (copy / "table1.md").read_bytes() == (runs["a"] / "table1.md").read_bytes()
+    assert not list((copy / "runs").glob("tmmoe_*.keras"))

@@ -41,15 +41,19 @@ from replication.errors import InputError
 
 DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
              Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md",
-             Path("docs") / "extension.md")
+             Path("docs") / "extension.md", Path("docs") / "extension-results.md")
 EXTENSION_GOALS = ("results/extension/goal-summary.md", "results/extension/goal.md", "results/extension-causal/goal.md",
                    "results/extension-lon/goal.md", "results/extension-lon-causal/goal.md")
 """The extension's goal: its summary (README) and its pages (docs/extension.md), one per extension profile."""
+EXTENSION_TABLES = tuple(f"results/{p}/{page}.md" for p in ("extension", "extension-causal", "extension-lon",
+                                                             "extension-lon-causal")
+                         for page in ("table1", "horizons", "anticipation"))
+"""The extension profiles' Table 1, errors at fixed horizons and anticipation (docs/extension-results.md)."""
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
               "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md",
-              "results/claims/claims.md", *EXTENSION_GOALS)
+              "results/claims/claims.md", *EXTENSION_GOALS, *EXTENSION_TABLES)
 """Generated sources made from trained runs: each names the commit of its runs."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
