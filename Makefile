@@ -214,12 +214,12 @@ VERIFY_RUNS   = $(MAKE) --no-print-directory $(STAMP) && \
 table1: ## Table 1 (TMMOE, LSTM, baselines; both splits) -> RESULTS_DIR/table1.{csv,md}, horizons.*, anticipation.*
 	@$(call ENGINE_RUNS,--table table1)
 	@$(call VERIFY_RUNS,--table table1)
-	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
-	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/horizons.md $(RESULTS_DIR)/anticipation.md
+	@$(MAKE) --no-print-directory table1-stored
 
-# Table 1 from runs that may have come from store/ (make extension): a stored TMMOE run has no .keras (the store
-# keeps a model under 1 MB only, replication/scheduling/store.py) and no table reads one, so VERIFY_RUNS' model
-# check is left out; `tmmoe table1` checks every file it reads against its run's digests
+# Table 1 without make table1's run checks, for runs that may have come from store/ (make extension): a stored
+# TMMOE run has no .keras (the store keeps a model under 1 MB only, replication/scheduling/store.py) and no table
+# reads one, so VERIFY_RUNS' model check is left out; `tmmoe table1` checks every file it reads against its run's
+# digests
 table1-stored: $(STAMP)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/horizons.md $(RESULTS_DIR)/anticipation.md

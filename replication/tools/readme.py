@@ -42,11 +42,11 @@ from replication.errors import InputError
 DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
              Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md",
              Path("docs") / "extension.md", Path("docs") / "extension-results.md")
-EXTENSION_GOALS = ("results/extension/goal-summary.md", "results/extension/goal.md", "results/extension-causal/goal.md",
-                   "results/extension-lon/goal.md", "results/extension-lon-causal/goal.md")
+EXTENSION_PROFILES = ("extension", "extension-causal", "extension-lon", "extension-lon-causal")
+"""The extension profiles whose results the docs quote (the Makefile's EXTENSION_PROFILES)."""
+EXTENSION_GOALS = ("results/extension/goal-summary.md", *(f"results/{p}/goal.md" for p in EXTENSION_PROFILES))
 """The extension's goal: its summary (README) and its pages (docs/extension.md), one per extension profile."""
-EXTENSION_TABLES = tuple(f"results/{p}/{page}.md" for p in ("extension", "extension-causal", "extension-lon",
-                                                             "extension-lon-causal")
+EXTENSION_TABLES = tuple(f"results/{p}/{page}.md" for p in EXTENSION_PROFILES
                          for page in ("table1", "horizons", "anticipation"))
 """The extension profiles' Table 1, errors at fixed horizons and anticipation (docs/extension-results.md)."""
 RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.md", "results/table2.md",
