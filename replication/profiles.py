@@ -397,6 +397,12 @@ def get_profile(name: str) -> Profile:
                          hint=f"use one of: {', '.join(PROFILES)}") from None
 
 
+def add_argument(parser, default: str = "fast", what: str = "the protocol") -> None:
+    """``--profile NAME`` for a command, its help listing every profile (resolved by :func:`get_profile`)."""
+    parser.add_argument("--profile", default=default, metavar="NAME",
+                        help=f"{what}: one of {', '.join(PROFILES)} (default {default})")
+
+
 def paper_runs_profile(profile: Profile) -> Profile:
     """The profile whose runs of the paper's models an extension profile pairs with (:data:`PAPER_RUNS_OF`)."""
     base = profile.name.removesuffix(CAUSAL_SUFFIX)

@@ -38,7 +38,7 @@ def test_a_damaged_run_file_is_named_by_verify_runs(tmp_path):
     io.write_json(files.result, {"run": {"kind": "baselines"}, "files": verify.digests(files.result)})
     files.predictions.write_bytes(files.predictions.read_bytes()[:-50])
     assert_clear_error(tmmoe("verify-runs", "--profile", "smoke", "--results-dir", tmp_path / "results"),
-                       files.predictions.name, "is damaged or was changed after the run", "rerun `make table1`")
+                       files.predictions.name, "is damaged or was changed after the run", "`make table1` trains it again")
 
 
 def test_the_samples_writer_refuses_non_finite_values(tmp_path):

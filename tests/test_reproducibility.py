@@ -54,7 +54,7 @@ def test_damaged_run_files_stop_make_table1_naming_the_file_and_the_rebuild(tmp_
     assert r.returncode != 0, r.stdout[-2000:]
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
     assert len(errors) == 1 and model.name in errors[0] and "Keras model archive" in errors[0], r.stderr
-    assert "rerun `make table1`" in errors[0] and "Table 1" not in r.stdout
+    assert "`make table1` trains it again" in errors[0] and "Table 1" not in r.stdout
     # the same for a damaged predictions file (the model restored), and nothing is collected from it
     shutil.copy2(runs["a"] / "runs" / model.name, model)
     pred = sorted(run_dir.glob("lstm_*.predictions.npz"))[0]

@@ -47,7 +47,7 @@ def test_a_cut_or_changed_companion_is_named_with_its_rebuild(tmp_path, role):
     with pytest.raises(InputError) as info:
         verify.verify_run(out)
     assert info.value.path == str(path) and "damaged" in info.value.message
-    assert "rerun `make table1`" in info.value.hint and "tmmoe_3s_random_f0.*" in info.value.hint
+    assert "`make table1` trains it again" in info.value.hint and "tmmoe_3s_random_f0.*" in info.value.hint
     path.write_bytes(data[:-1] + bytes([data[-1] ^ 1]))        # same size, one bit flipped
     with pytest.raises(InputError, match="content differs"):
         verify.verify_run(out)

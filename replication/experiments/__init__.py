@@ -38,6 +38,7 @@ def run_experiment(spec: plan.RunSpec, profile: Profile, *, results_dir: str | P
     Example (a notebook): ``run_experiment(plan.table1_runs(profiles.SMOKE)[0], profiles.SMOKE)``.
     """
     results_dir = profiles.default_dir("results", profile) if results_dir is None else results_dir
+    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
     out = spec.path(results_dir)
     if spec.kind == "model":
         from replication.experiments import run

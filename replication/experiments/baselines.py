@@ -266,7 +266,7 @@ def evaluate_baselines(samples: dataset.Samples, part: dataset.Partition,
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="smoke, fast or paper (default fast)")
+    profiles.add_argument(parser)
     parser.add_argument("--duration", type=int, required=True, help="input length D in s (3, 6 or 9)")
     parser.add_argument("--split", required=True, choices=profiles.SPLITS)
     parser.add_argument("--fold", type=int, required=True)
@@ -276,16 +276,15 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def run_baselines(profile: Profile, duration: int, split: str, fold: int, *, out: str | Path,
-                  data_dir: str | Path | None = None, if_locked: str = "wait") -> int:
+                  data_dir: str | Path, if_locked: str = "wait") -> int:
     """``tmmoe baselines`` as a call: evaluate and write every baseline of one (D, split, fold) unless it is
     done, under the run's lock; returns the command's exit code.
 
     Args:
         profile: the protocol. duration: D in s. split: ``random`` or ``vehicle``. fold: the fold.
-        out: the result file ``baselines_{D}s_{split}_f{K}.json``. data_dir: the samples' folder
-        (``None``: the profile's). if_locked: ``wait`` for another holder of the run, or ``skip`` it.
+        out: the result file ``baselines_{D}s_{split}_f{K}.json``. data_dir: the samples' folder (the callers
+        resolve its default). if_locked: ``wait`` for another holder of the run, or ``skip`` it.
     """
-    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
     outcome = lock.run_unless_done(out, "baselines", lambda: evaluate_and_write(profile, duration, split, fold, out=out,
                                                                                 data_dir=data_dir),
                                    wait=if_locked == "wait")
@@ -295,7 +294,8 @@ def run_baselines(profile: Profile, duration: int, split: str, fold: int, *, out
 def command(args: argparse.Namespace) -> int:
     """``tmmoe baselines``: the parsed arguments handed to :func:`run_baselines`."""
     profile = profiles.get_profile(args.profile)
-    code = run_baselines(profile, args.duration, args.split, args.fold, out=args.out, data_dir=args.data_dir,
+    data_dir = args.data_dir or profiles.default_dir("data", profile)
+    code = run_baselines(profile, args.duration, args.split, args.fold, out=args.out, data_dir=data_dir,
                          if_locked=args.if_locked)
     status.report(profile, args.out)
     return code

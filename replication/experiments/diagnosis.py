@@ -232,7 +232,7 @@ def markdown(frame: pd.DataFrame, profile, duration: int, split: str, fold: int,
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="the profile whose partition and training to use")
+    profiles.add_argument(parser, what="the profile whose partition and training to use")
     parser.add_argument("--duration", type=int, default=6, help="input length D in s (default 6)")
     parser.add_argument("--split", default="vehicle", choices=profiles.SPLITS)
     parser.add_argument("--fold", type=int, default=0)

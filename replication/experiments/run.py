@@ -319,7 +319,7 @@ def train_and_evaluate(profile: Profile, model: str, duration: int, split: str, 
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="smoke, fast or paper (default fast)")
+    profiles.add_argument(parser)
     parser.add_argument("--model", required=True, choices=profiles.ALL_MODELS,
                         help="tmmoe or lstm (the paper's), tmmoe-cv or lstm-cv (the extension, docs/extension.md)")
     parser.add_argument("--duration", type=int, required=True, help="input length D in s (3, 6 or 9)")
@@ -336,15 +336,14 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def run_model(profile: Profile, model: str, duration: int, split: str, fold: int, *, out: str | Path,
-              data_dir: str | Path | None = None, drop: str | None = None, verbose: int = 0,
-              if_locked: str = "wait") -> int:
+              data_dir: str | Path, drop: str | None = None, verbose: int = 0, if_locked: str = "wait") -> int:
     """``tmmoe run`` as a call: train and write one run unless it is done, under the run's lock (no other
     process trains it meanwhile). Returns the command's exit code (:func:`replication.scheduling.lock.exit_code`).
 
-    Args: those of :func:`train_and_evaluate`; ``data_dir`` ``None`` is the profile's data folder;
-    ``if_locked``: ``wait`` for another holder of the run, or ``skip`` it.
+    Args: those of :func:`train_and_evaluate`; ``if_locked``: ``wait`` for another holder of the run, or
+    ``skip`` it. The callers resolve the default data folder (:func:`command`,
+    :func:`replication.experiments.run_experiment`).
     """
-    data_dir = profiles.default_dir("data", profile) if data_dir is None else data_dir
     outcome = lock.run_unless_done(out, "run", lambda: train_and_write(profile, model, duration, split, fold, out=out,
                                                                        data_dir=data_dir, drop=drop, verbose=verbose),
                                    wait=if_locked == "wait")
@@ -354,7 +353,8 @@ def run_model(profile: Profile, model: str, duration: int, split: str, fold: int
 def command(args: argparse.Namespace) -> int:
     """``tmmoe run``: the parsed arguments handed to :func:`run_model`, then one progress line of the profile."""
     profile = profiles.get_profile(args.profile)
-    code = run_model(profile, args.model, args.duration, args.split, args.fold, out=args.out, data_dir=args.data_dir,
+    data_dir = args.data_dir or profiles.default_dir("data", profile)
+    code = run_model(profile, args.model, args.duration, args.split, args.fold, out=args.out, data_dir=data_dir,
                      drop=args.drop, verbose=args.verbose, if_locked=args.if_locked)
     status.report(profile, args.out)
     return code

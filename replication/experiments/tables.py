@@ -240,7 +240,7 @@ def table2_markdown(frame: pd.DataFrame, profile: profiles.Profile, notes: list[
 
 def configure_parser(parser: argparse.ArgumentParser, table: str = "table1") -> None:
     parser.set_defaults(table=table)
-    parser.add_argument("--profile", default="fast", help="smoke, fast or paper (default fast)")
+    profiles.add_argument(parser)
     parser.add_argument("--results-dir", default=None,
                         help="directory holding runs/ (default: the profile's, RESULTS_DIR if set)")
     if table == "table1":

@@ -119,8 +119,7 @@ def resolve(names: list[str] | None) -> list[Figure]:
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="smoke, fast or paper (default fast); "
-                        "sets the default --results-dir as make does")
+    profiles.add_argument(parser, what="the runs drawn; sets the default folders as make does")
     parser.add_argument("--data-dir", type=Path, default=None,
                         help="what `tmmoe data` wrote: road.json, figure_vehicles.npz, events.csv, "
                              "samples_6s.npz (default: the profile's, data/ or data/smoke/)")

@@ -223,7 +223,7 @@ def run_ray(runner: Runner, specs: list[plan.RunSpec], ray, gpus: float) -> None
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="smoke, fast, control or paper (default fast)")
+    profiles.add_argument(parser)
     parser.add_argument("--engine", choices=("local", "ray"), default="local",
                         help="local: processes on this machine (default); ray: one task per run on a Ray cluster")
     parser.add_argument("--address", default=None,

@@ -139,7 +139,7 @@ def make_fragment(p: Profile) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="print the make fragment of a profile's runs")
-    parser.add_argument("--profile", default="fast")
+    profiles.add_argument(parser, what="the profile whose runs to list")
     args = parser.parse_args(argv)
     try:
         profile = profiles.get_profile(args.profile)

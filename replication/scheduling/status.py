@@ -183,7 +183,7 @@ def render(s: dict) -> str:
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="smoke, fast, control or paper (default fast)")
+    profiles.add_argument(parser)
     parser.add_argument("--results-dir", default=None,
                         help="directory holding runs/ (default: the profile's, RESULTS_DIR if set)")
     parser.add_argument("--workers", type=int, default=None,

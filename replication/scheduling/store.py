@@ -291,7 +291,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                              "check: verify every stored run; size: bytes per stored run")
     parser.add_argument("runs", nargs="*", help="put: the result files (X.json) to store "
                                                 "(default: every finished run of the profile)")
-    parser.add_argument("--profile", default="claims")
+    profiles.add_argument(parser, default="claims", what="the profile whose runs to store or restore")
     parser.add_argument("--results-dir", default=None, help="default: the profile's")
     parser.add_argument("--store-dir", default=None, help="default: STORE_DIR, else store/<profile>/")
 

@@ -51,7 +51,8 @@ def digests(result_path: str | Path) -> dict[str, dict]:
 
 def rebuild_hint(result_path: Path) -> str:
     stem = Path(result_path).with_suffix("")
-    return f"delete the run's files ({stem}.*) and rerun `make table1` (same PROFILE), which trains it again"
+    return (f"delete the run's files ({stem}.*) and rerun the make goal that made it, with the same PROFILE "
+            "(`make table1` trains it again; `make claims` and `make extension` restore a stored run from store/)")
 
 
 def check_model(result_path: str | Path, model: Path | None = None) -> None:
@@ -101,7 +102,9 @@ def verify_run(result_path: str | Path, result: dict | None = None, model: bool 
 
 # --- the command ----------------------------------------------------------------------------
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="fast", help="smoke, fast, control or paper (default fast)")
+    from replication import profiles
+
+    profiles.add_argument(parser)
     parser.add_argument("--results-dir", default=None, help="default: the profile's")
     parser.add_argument("--table", choices=("table1", "table2"), default=None,
                         help="only the runs of this table (default: every run of the profile)")
