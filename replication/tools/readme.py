@@ -36,14 +36,16 @@ import functools
 import re
 from pathlib import Path
 
-from replication import config, io
+from replication import config, io, profiles
 from replication.errors import InputError
 
 DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
              Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md",
              Path("docs") / "extension.md", Path("docs") / "extension-results.md")
-EXTENSION_PROFILES = ("extension", "extension-causal", "extension-lon", "extension-lon-causal")
-"""The extension profiles whose results the docs quote (the Makefile's EXTENSION_PROFILES)."""
+EXTENSION_PROFILES = tuple(name for name in profiles.PROFILES
+                           if name.removesuffix(profiles.CAUSAL_SUFFIX) in (profiles.EXTENSION.name,
+                                                                           profiles.EXTENSION_LON.name))
+"""The extension profiles whose results the docs quote, both processings (what ``make extension`` makes)."""
 EXTENSION_GOALS = ("results/extension/goal-summary.md", *(f"results/{p}/goal.md" for p in EXTENSION_PROFILES))
 """The extension's goal: its summary (README) and its pages (docs/extension.md), one per extension profile."""
 EXTENSION_TABLES = tuple(f"results/{p}/{page}.md" for p in EXTENSION_PROFILES
