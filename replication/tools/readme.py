@@ -191,40 +191,72 @@ def _code_of(text: str) -> str | None:
     return ast.dump(tree, include_attributes=False)
 
 
-def _same_code(root: Path, commit: str, path: str, other: str = "HEAD") -> bool:
-    """Whether ``path`` differs between ``commit`` and ``other`` in its docstrings and comments only."""
+ABSENT_BLOB = "0" * 40
+"""``git diff --raw``'s blob of a file missing on one side."""
+
+
+@functools.lru_cache(maxsize=None)
+def _blob_code(root: str, blob: str) -> str | None:
+    """The digest of :func:`_code_of` of one blob (a file's content at some commit); ``None`` when it
+    does not parse. Kept for the process: the commits of the tables share most of their blobs."""
+    import hashlib
+
     from replication.versions import git_output
 
-    if not path.endswith(".py"):
+    text = git_output(Path(root), "cat-file", "blob", blob)
+    code = None if text is None else _code_of(text)
+    return None if code is None else hashlib.sha256(code.encode()).hexdigest()
+
+
+def _same_code(root: Path, path: str, blob: str, other_blob: str) -> bool:
+    """Whether ``path`` differs between two of its blobs in its docstrings and comments only
+    (never for a file that is not Python or is missing on one side)."""
+    if not path.endswith(".py") or ABSENT_BLOB in (blob, other_blob):
         return False
-    old, new = git_output(root, "show", f"{commit}:{path}"), git_output(root, "show", f"{other}:{path}")
-    if old is None or new is None:
-        return False
-    a, b = _code_of(old), _code_of(new)
-    return a is not None and a == b
+    a = _blob_code(str(root), blob)
+    return a is not None and a == _blob_code(str(root), other_blob)
 
 
 def code_changes(root: Path, commit: str, other: str, scope: tuple[str, ...]) -> list[str] | None:
     """The files of ``scope`` (a git pathspec) whose code differs between ``commit`` and ``other``
     (docstrings and comments aside); ``None`` when either commit is not in this checkout's history.
     Each answer is kept for the process (the tables share their commits)."""
-    from replication.tools.equivalence import commit_id
-
-    ids = [commit_id(root, c) for c in (commit, other)]
+    ids = [_commit_id(root, c) for c in (commit, other)]
     if None in ids:
         return None
     found = _code_changes(str(root), ids[0], ids[1], tuple(scope))   # by hash: HEAD moves
     return None if found is None else list(found)
 
 
+COMMIT_HASH = re.compile(r"[0-9a-f]{7,40}")
+
+
+def _commit_id(root: Path, rev: str) -> str | None:
+    """:func:`replication.tools.equivalence.commit_id`, kept for the process where ``rev`` is a hash
+    (a ref such as ``HEAD`` moves, and is asked each time)."""
+    from replication.tools.equivalence import commit_id
+
+    return _commit_of_hash(str(root), rev) if COMMIT_HASH.fullmatch(rev) else commit_id(root, rev)
+
+
+@functools.lru_cache(maxsize=None)
+def _commit_of_hash(root: str, rev: str) -> str | None:
+    from replication.tools.equivalence import commit_id
+
+    return commit_id(Path(root), rev)
+
+
 @functools.lru_cache(maxsize=None)
 def _code_changes(root: str, commit: str, other: str, scope: tuple[str, ...]) -> tuple[str, ...] | None:
     from replication.versions import git_output
 
-    changed = git_output(Path(root), "diff", "--name-only", commit, other, "--", *scope)
+    # one line a file: ":MODE MODE BLOB BLOB STATUS\tPATH" (no rename pairing: a moved file is a change)
+    changed = git_output(Path(root), "diff", "--raw", "--no-abbrev", "--no-renames", commit, other, "--", *scope)
     if changed is None:
         return None
-    return tuple(f for f in changed.splitlines() if not _same_code(Path(root), commit, f, other))
+    rows = [line.split("\t", 1) for line in changed.splitlines() if line.startswith(":")]
+    return tuple(path for meta, path in rows
+                 if not _same_code(Path(root), path, *meta.split()[2:4]))
 
 
 def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
@@ -234,6 +266,7 @@ def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
     from replication.tools import equivalence
 
     pairs = equivalence.records(root)
+    head = equivalence.commit_id(root, "HEAD") or "HEAD"
     start = equivalence.commit_id(root, commit) or commit
     seen, todo = {start}, [start]
     while todo:
@@ -242,7 +275,7 @@ def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
             for p, q in ((a, b), (b, a)):
                 if q in seen or code_changes(root, x, p, scope) != []:
                     continue
-                if code_changes(root, q, "HEAD", scope) == []:
+                if code_changes(root, q, head, scope) == []:
                     return True
                 seen.add(q)
                 todo.append(q)
