@@ -101,9 +101,11 @@ is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
                   "baselines runs": "replication/experiments/baselines.py",
                   "rendered at": "replication/experiments/tables.py"}
-COMMIT = re.compile(r"`([0-9a-f]{7,40})`")
+COMMIT_HASH = re.compile(r"[0-9a-f]{7,40}")
+"""A commit as a provenance line names it (7 to 40 hex digits; a ref such as ``HEAD`` is none)."""
+COMMIT = re.compile(f"`({COMMIT_HASH.pattern})`")
 PRODUCER = re.compile(r"(?P<kind>model runs|baselines runs|runs|rendered at|experiments run at) (?:of )?commit "
-                      r"(?P<commits>(?:`[0-9a-f]{7,40}`"
+                      rf"(?P<commits>(?:`{COMMIT_HASH.pattern}`"
                       r"(?:, )?)+)(?: \((?P<state>[^)]*)\))?")
 SNAPSHOT_DIR = Path("docs") / "results"
 BLOCK = re.compile(r"(<!-- generated from (?P<src>\S+) by `make readme` -->\n)(?P<body>.*?)(<!-- end of (?P=src) -->)",
@@ -226,9 +228,6 @@ def code_changes(root: Path, commit: str, other: str, scope: tuple[str, ...]) ->
         return None
     found = _code_changes(str(root), ids[0], ids[1], tuple(scope))   # by hash: HEAD moves
     return None if found is None else list(found)
-
-
-COMMIT_HASH = re.compile(r"[0-9a-f]{7,40}")
 
 
 def _commit_id(root: Path, rev: str) -> str | None:
