@@ -54,6 +54,14 @@ class ProtocolLog(keras.callbacks.Callback):
     def best(self) -> dict | None:
         return best_entry(self.entries, self.min_delta)
 
+    @property
+    def stopped(self) -> str:
+        """Why training ended: ``plateau`` (early stopping), ``cap`` (the epoch limit with early
+        stopping on) or ``fixed`` (all epochs, as the paper trains)."""
+        if self.stopped_on_plateau:
+            return "plateau"
+        return "fixed" if self.patience is None else "cap"
+
     def on_train_begin(self, logs=None):
         if self.log_path.exists():
             log = io.read_json(self.log_path, rebuild="the same `tmmoe run` after deleting "

@@ -100,14 +100,6 @@ def sigma_check(entry: dict) -> dict:
     return out
 
 
-def stop_reason(on_plateau: bool, profile: Profile) -> str:
-    """Why training ended: ``plateau`` (early stopping), ``cap`` (the epoch limit
-    with early stopping on) or ``fixed`` (all epochs, as the paper trains)."""
-    if on_plateau:
-        return "plateau"
-    return "fixed" if profile.patience is None else "cap"
-
-
 # --------------------------------------------------------------- the steps of one run
 
 
@@ -274,7 +266,7 @@ def result_of(profile: Profile, spec: dict, seed: int, data: Prepared, log, weig
                  "features": list(data.samples.feature_names)},
         "training": {"epochs_run": len(log.entries), "weights": weights,
                      "best_epoch": None if best is None else best["epoch"] + 1,
-                     "stopped": stop_reason(log.stopped_on_plateau, profile),
+                     "stopped": log.stopped,
                      "updates": len(log.entries) * updates_per_epoch,
                      "updates_to_best": None if best is None else (best["epoch"] + 1) * updates_per_epoch,
                      # eq. 16's sigmas at the reported epoch (the restored one, else the last)

@@ -21,8 +21,9 @@ import hashlib
 import json
 from pathlib import Path
 
-from replication import io
+from replication import io, profiles
 from replication.errors import InputError
+from replication.scheduling import plan
 from replication.scheduling.plan import RunFiles
 
 CHECKED = ("predictions", "history")
@@ -102,8 +103,6 @@ def verify_run(result_path: str | Path, result: dict | None = None, model: bool 
 
 # --- the command ----------------------------------------------------------------------------
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    from replication import profiles
-
     profiles.add_argument(parser)
     parser.add_argument("--results-dir", default=None, help="default: the profile's")
     parser.add_argument("--table", choices=("table1", "table2"), default=None,
@@ -112,9 +111,6 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     """Check every finished run of the profile; the first damaged file stops with its rebuild command."""
-    from replication import profiles
-    from replication.scheduling import plan
-
     profile = profiles.get_profile(args.profile)
     results_dir = Path(args.results_dir or profiles.default_dir("results", profile))
     specs = {"table1": plan.table1_runs(profile) + plan.baseline_runs(profile),
