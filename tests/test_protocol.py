@@ -318,6 +318,38 @@ def test_early_stopping_watches_the_task_losses_not_eq16():
     assert stopping.stopping_score({"val_loss": 1.0}) is None
 
 
+class _StandInModel:
+    """What ProtocolLog touches of a Keras model: the rate, the weights file, the stop flag."""
+
+    def __init__(self):
+        self.optimizer = type("Optimizer", (), {"learning_rate": 1e-3})()
+        self.stop_training = False
+
+    def save_weights(self, path):
+        Path(path).write_bytes(b"weights")
+
+
+@pytest.mark.parametrize("patience, scores, stopped, epochs_run", [
+    (None, [1.0, 1.0, 1.0, 1.0], "fixed", 4),     # the paper's schedule: every epoch
+    (2, [1.0, 0.9, 0.8, 0.7], "cap", 4),          # still improving when the epochs run out
+    (2, [1.0, 0.9, 0.95, 0.97], "plateau", 4),    # two epochs without a gain after epoch 2
+    (1, [1.0, 1.2, 0.5, 0.4], "plateau", 2),
+])
+def test_the_log_says_why_training_ended(tmp_path, patience, scores, stopped, epochs_run):
+    from replication.experiments.protocol_log import ProtocolLog
+
+    log = ProtocolLog(tmp_path, None, None, batch_size=4, patience=patience)
+    log.set_model(_StandInModel())
+    log.on_train_begin()
+    for epoch, score in enumerate(scores):
+        if log.model.stop_training:
+            break
+        log.on_epoch_begin(epoch)
+        log.on_epoch_end(epoch, {"val_lon_loss": score / 2, "val_lat_loss": score / 2})
+    assert (log.stopped, len(log.entries)) == (stopped, epochs_run)
+    assert log.best_path.exists() == (patience is not None)
+
+
 def test_profiles_own_their_directories_and_the_make_fragment_is_current():
     from replication import profiles
 
