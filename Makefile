@@ -1,10 +1,10 @@
 # tmmoe-replication: every table and figure from one DAG of file targets.
 #
 #   make table1            Table 1 on the embedded SUMO surrogate (PROFILE=fast)
-#   make test              the test suite (make test-unit: the in-process unit tests, about 2 minutes)
+#   make test              the test suite (make test-unit: the in-process unit tests only)
 #   make help              all targets
 #
-# Variables: PROFILE=smoke|fast|paper (default fast), DATA_DIR, CITYSIM_DIR
+# Variables: PROFILE (default fast; `make help` lists every profile), DATA_DIR, CITYSIM_DIR
 # (real data; outputs then default to data/citysim and results/citysim),
 # DATA_ARGS (extra `tmmoe data` options), RESULTS_DIR, JOBS for parallel runs
 # (`make -j 2 table1` works too).
@@ -57,6 +57,8 @@ endif
 # their own outputs, never mixed with the surrogate's): decided by the profile,
 # in replication/profiles.py, which generates this fragment
 include replication/profiles.mk
+# every profile name, from the generated rows above
+PROFILE_NAMES := $(patsubst SURROGATE_DIRS_%,%,$(filter SURROGATE_DIRS_%,$(.VARIABLES)))
 # make cannot name a file with a space (or tab) in its path as a target: a directory
 # variable holding one is refused before anything runs. CITYSIM_DIR may hold spaces
 # (it is only ever quoted, never a target).
@@ -464,13 +466,14 @@ test: lint ## the lint, then the whole test suite: unit, e2e and slow tests, TES
 lint: $(STAMP) ## ruff on the package and the tests (pycodestyle, pyflakes; configuration in pyproject.toml)
 	$(VENV)/bin/ruff check replication tests
 
-test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit, about 2.5 min on 2 cores)
+test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit)
 	$(PY) -m pytest -q -m unit
 
 # ---------------------------------------------------------------- housekeeping
 .PHONY: help clean distclean
 help: ## list the targets
-	@echo "usage: make TARGET [PROFILE=smoke|fast|paper] [CITYSIM_DIR=dir] [DATA_DIR=dir]"
+	@echo "usage: make TARGET [PROFILE=name] [CITYSIM_DIR=dir] [DATA_DIR=dir]"
+	@echo "profiles (replication/profiles.py; default fast): $(sort $(PROFILE_NAMES))" | fold -s -w 118 | sed -e 's/ *$$//' -e '2,$$s/^/  /'
 	@grep -hE '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([^:]+):.*## (.*)/  \1\t\2/' | expand -t 18
 
 clean: ## remove results and figures/ (build output; keeps data, .venv and the tracked docs/gallery/)

@@ -249,13 +249,15 @@ def _commit_of_hash(root: str, rev: str) -> str | None:
 def _code_changes(root: str, commit: str, other: str, scope: tuple[str, ...]) -> tuple[str, ...] | None:
     from replication.versions import git_output
 
-    # one line a file: ":MODE MODE BLOB BLOB STATUS\tPATH" (no rename pairing: a moved file is a change)
-    changed = git_output(Path(root), "diff", "--raw", "--no-abbrev", "--no-renames", commit, other, "--", *scope)
+    # two NUL-ended fields a file: ":MODE MODE BLOB BLOB STATUS" and its path, never quoted
+    # (no rename pairing: a moved file is a change)
+    changed = git_output(Path(root), "diff", "--raw", "-z", "--no-abbrev", "--no-renames", commit, other,
+                         "--", *scope)
     if changed is None:
         return None
-    rows = [line.split("\t", 1) for line in changed.splitlines() if line.startswith(":")]
-    return tuple(path for meta, path in rows
-                 if not _same_code(Path(root), path, *meta.split()[2:4]))
+    fields = changed.split("\0")
+    return tuple(path for meta, path in zip(fields[0::2], fields[1::2])
+                 if meta.startswith(":") and not _same_code(Path(root), path, *meta.split()[2:4]))
 
 
 def equivalent_to_head(root: Path, commit: str, scope: tuple[str, ...]) -> bool:
