@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from git_fixtures import git, table1_repo
@@ -17,6 +19,15 @@ def test_every_generated_block_equals_its_snapshot():
         snap = readme.snapshot_path(config.ROOT, source)
         assert snap.is_file(), f"{snap} is missing: run `make readme`"
         assert body == readme.render(snap.read_text()), f"README block of {source} is stale: run `make readme`"
+
+
+def test_the_readmes_fresh_clone_time_is_the_one_measured():
+    """The two commands' paragraph quotes what `make fresh-clone` measured for `make table1`."""
+    record = (config.ROOT / "docs" / "results" / "fresh_clone_table1.md").read_text()
+    measured = re.search(r"\| `make table1` \| [\d,]+ s \(([\d.]+) min\) \| succeeded", record)
+    quoted = re.search(r"\(([\d.]+) minutes from a fresh clone", " ".join((config.ROOT / "README.md").read_text().split()))
+    assert measured and quoted, "the README or docs/results/fresh_clone_table1.md no longer says how long make table1 took"
+    assert quoted.group(1) == measured.group(1), "README.md: quote the time of docs/results/fresh_clone_table1.md"
 
 
 def test_update_copies_the_results_and_rewrites_only_the_blocks(tmp_path):
