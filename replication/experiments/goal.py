@@ -136,17 +136,17 @@ SUMMARY_CHECK = {("lon", "ridge"): "lon vs ridge", ("lat", "paper"): "lat", ("in
 """The goal's checks (:data:`GOAL`) as the summary names one that fails."""
 
 
-def summary_cell(g: pd.DataFrame) -> str:
-    """One (D, split, model) cell of the summary: ``holds (lon vs ridge -0.0626)``, ``not met: lat +0.0121
-    worse``, or ``-`` when it is not yet computed."""
+def summary_cell(g: pd.DataFrame) -> tuple[bool | None, str]:
+    """One (D, split, model) cell of the summary: whether the goal holds (``None``: not yet computed) and
+    its text, ``holds (lon vs ridge -0.0626)``, ``not met: lat +0.0121 worse`` or ``-``."""
     if g.iloc[0].verdict == NOT_YET:
-        return "-"
+        return None, "-"
     rows = [g.iloc[i] for i, _ in GOAL]
     failed = [r for r in rows if not r.met]
     shown = failed or rows[:1]
     text = ", ".join(f"{SUMMARY_CHECK[(r.task, 'ridge' if r.rival == 'ridge' else 'paper')]} {r['diff']:+.4f}"
                      + (f" {r.verdict}" if failed else "") for r in shown)
-    return f"not met: {text}" if failed else f"holds ({text})"
+    return (False, f"not met: {text}") if failed else (True, f"holds ({text})")
 
 
 def summary_markdown(goals: list[tuple[profiles.Profile, pd.DataFrame]], notes: list[str]) -> str:
@@ -161,7 +161,7 @@ def summary_markdown(goals: list[tuple[profiles.Profile, pd.DataFrame]], notes: 
              "pages (docs/extension.md).", "",
              "| Inputs | D | Split | " + " | ".join(f"`{m}`" for m in models) + " |",
              "|---|---|---|" + "---|" * len(models)]
-    cells: dict[tuple, dict[str, str]] = {}
+    cells: dict[tuple, dict[str, tuple[bool | None, str]]] = {}
     for profile, frame in goals:
         inputs = "causal" if profile.inputs == "causal" else "paper's"
         for (split, d, model), g in frame.groupby(["split", "duration_s", "model"], sort=False):
@@ -169,13 +169,13 @@ def summary_markdown(goals: list[tuple[profiles.Profile, pd.DataFrame]], notes: 
     order = sorted(cells, key=lambda k: (k[0] != "paper's", k[1] != "random", k[2]))
     for inputs, split, d in order:
         row = cells[(inputs, split, d)]
-        lines.append(f"| {inputs} | {d} s | {split} | " + " | ".join(row.get(m, "-") for m in models) + " |")
-    done = [c for row in cells.values() for c in row.values() if c != "-"]
-    held = sum(c.startswith("holds") for c in done)
-    by_model = "; ".join(f"`{m}` {sum(row.get(m, '-').startswith('holds') for row in cells.values())} of "
-                         f"{sum(row.get(m, '-') != '-' for row in cells.values())}" for m in models)
-    lines += ["", f"The goal holds in {held} of {len(done)} cells computed ({by_model}); "
-              f"{sum(len(row) for row in cells.values()) - len(done)} not yet computed.", ""]
+        lines.append(f"| {inputs} | {d} s | {split} | " + " | ".join(row.get(m, (None, "-"))[1] for m in models) + " |")
+    # per model, whether the goal holds in each cell computed
+    held = {m: [row[m][0] for row in cells.values() if m in row and row[m][0] is not None] for m in models}
+    done = sum(len(h) for h in held.values())
+    by_model = "; ".join(f"`{m}` {sum(held[m])} of {len(held[m])}" for m in models)
+    lines += ["", f"The goal holds in {sum(sum(h) for h in held.values())} of {done} cells computed ({by_model}); "
+              f"{sum(len(row) for row in cells.values()) - done} not yet computed.", ""]
     return "\n".join(lines)
 
 
