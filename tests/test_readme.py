@@ -84,7 +84,8 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
     code.write_text(code.read_text().replace("3.75", "3.5"))
     git(root, "commit", "-qam", "c")
     problems = readme.check_provenance(root)
-    assert len(problems) == 1 and "replication/data/x.py" in problems[0] and "make readme" in problems[0]
+    assert len(problems) == 1 and "replication/data/x.py" in problems[0]
+    assert "regenerate it (`make table1`) and run `make readme`" in problems[0]
     # runs from uncommitted code, and a table without the line, are named too
     snap.write_text(f"# Table 1\n\n{PROVENANCE} model runs of commit `{made[:12]}` (with uncommitted changes "
                     "under replication/).\n")
@@ -93,6 +94,17 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
     assert "no provenance line" in readme.check_provenance(root)[0]
     snap.write_text(f"# Table 1\n\n{PROVENANCE} nothing.\n")
     assert "names no commit" in readme.check_provenance(root)[0]
+
+
+@pytest.mark.parametrize("source, command", [
+    ("results/table1.md", "make table1"), ("results/fast-causal/horizons.md", "make table1 PROFILE=fast-causal"),
+    ("results/fast-causal/diagnosis.md", "make diagnosis PROFILE=fast-causal"), ("results/table2.md", "make table2"),
+    ("results/claims/claims.md", "make claims-table"), ("results/control/convergence.md", "make control"),
+    ("results/extension-lon-causal/goal.md", "make extension-goal"), ("results/extension/table1.md", "make extension"),
+    ("data/data_report.md", "make data"), ("results/fresh_clone_test.md", "make fresh-clone FRESH_TARGET=test"),
+])
+def test_a_stale_or_missing_page_names_the_make_command_that_writes_it_again(source, command):
+    assert readme.regenerate_command(source) == command
 
 
 def test_each_producer_of_a_table_is_checked_against_the_code_it_runs(tmp_path):

@@ -57,6 +57,10 @@ RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.
               "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md",
               "results/claims/claims.md", *EXTENSION_GOALS, *EXTENSION_TABLES)
 """Generated sources made from trained runs: each names the commit of its runs."""
+PAGE_GOALS = {"claims.md": "claims-table", "goal.md": "extension-goal", "goal-summary.md": "extension-goal",
+              "table2.md": "table2", "convergence.md": "control", "lookahead.md": "lookahead",
+              "diagnosis.md": "diagnosis"}
+"""The make goal that writes a run table again, by its file name (``table1`` for Table 1's pages)."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
                # the tooling's paths before it moved to replication/tools/ (their deletion is no result change)
@@ -149,12 +153,12 @@ def update(root: Path, results_root: Path | None = None, only: list[str] | None 
         for source in sources:
             if source not in only and not snapshot_path(root, source).is_file():
                 raise InputError("the snapshot of a generated block is missing", path=snapshot_path(root, source),
-                                 hint=f"regenerate {source} too (its make target), then `make readme`")
+                                 hint=f"regenerate {source} too (`{regenerate_command(source)}`), then `make readme`")
         sources = [s for s in sources if s in only]
     for source in sources:
         if not (results_root / source).is_file():
             raise InputError("file named by a generated block is missing", path=results_root / source,
-                             hint="run the make target that writes it (e.g. `make table1`), then `make readme`")
+                             hint=f"run `{regenerate_command(source)}`, which writes it, then `make readme`")
     for source in sources:
         io.write_text(snapshot_path(root, source), (results_root / source).read_text())
 
@@ -356,8 +360,26 @@ def check_provenance(root: Path) -> list[str]:
                             }.get(kind, f"the code of its {kind}")
                     problems.append(f"{source}: {what} changed since commit {commit} "
                                     f"({', '.join(files[:5])}{' ...' if len(files) > 5 else ''}): regenerate it "
-                                    "(`make table1 table2 control`, `make claims-table`) and run `make readme`")
+                                    f"(`{regenerate_command(source)}`) and run `make readme`")
     return problems
+
+
+def regenerate_command(source: str) -> str:
+    """The make command that writes the generated source ``source`` (``results/[PROFILE/]PAGE.md``,
+    the data report, a fresh-clone record) again."""
+    path = Path(source)
+    if path.name == "data_report.md":
+        return "make data"
+    if path.name.startswith("fresh_clone_"):
+        target = path.stem.removeprefix("fresh_clone_")
+        return "make fresh-clone" + ("" if target in ("table1", "comparison") else f" FRESH_TARGET={target}")
+    goal = PAGE_GOALS.get(path.name, "table1")
+    if goal == "table1" and path.parent.name in EXTENSION_PROFILES:
+        return "make extension"      # restores the stored runs, then every extension profile's tables
+    profile = path.parent.name if path.parent != Path("results") else None
+    if goal in ("claims-table", "extension-goal", "control", "lookahead") or profile is None:
+        return f"make {goal}"
+    return f"make {goal} PROFILE={profile}"
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
