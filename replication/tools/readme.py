@@ -61,6 +61,8 @@ PAGE_GOALS = {"claims.md": "claims-table", "goal.md": "extension-goal", "goal-su
               "table2.md": "table2", "convergence.md": "control", "lookahead.md": "lookahead",
               "diagnosis.md": "diagnosis"}
 """The make goal that writes a run table again, by its file name (``table1`` for Table 1's pages)."""
+PROFILE_FREE_GOALS = ("claims-table", "extension-goal", "control", "lookahead")
+"""Goals of :data:`PAGE_GOALS` that make their pages for a fixed set of profiles (no ``PROFILE=``)."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
                # the tooling's paths before it moved to replication/tools/ (their deletion is no result change)
@@ -373,11 +375,13 @@ def regenerate_command(source: str) -> str:
     if path.name.startswith("fresh_clone_"):
         target = path.stem.removeprefix("fresh_clone_")
         return "make fresh-clone" + ("" if target in ("table1", "comparison") else f" FRESH_TARGET={target}")
+    # the profile whose results directory holds the page (profiles.default_dirs decides it)
+    profile = next((name for name, p in profiles.PROFILES.items()
+                    if profiles.default_dirs(p)["results"] == path.parent), None)
     goal = PAGE_GOALS.get(path.name, "table1")
-    if goal == "table1" and path.parent.name in EXTENSION_PROFILES:
+    if goal == "table1" and profile in EXTENSION_PROFILES:
         return "make extension"      # restores the stored runs, then every extension profile's tables
-    profile = path.parent.name if path.parent != Path("results") else None
-    if goal in ("claims-table", "extension-goal", "control", "lookahead") or profile is None:
+    if goal in PROFILE_FREE_GOALS or profile in (None, profiles.FAST.name):
         return f"make {goal}"
     return f"make {goal} PROFILE={profile}"
 
