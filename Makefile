@@ -1,6 +1,7 @@
 # tmmoe-replication: every table and figure from one DAG of file targets.
 #
-#   make table1            Table 1 on the embedded SUMO surrogate (PROFILE=fast)
+#   make table1            the record's Table 1 on the embedded SUMO surrogate, from store/ (docs/record.md);
+#                          make table1 PROFILE=fast: the one-model Table 1 of the fast profile, trained here
 #   make test              the test suite (make test-unit: the in-process unit tests only)
 #   make help              all targets
 #
@@ -45,6 +46,9 @@ PY          := $(VENV)/bin/python
 TMMOE       := $(VENV)/bin/tmmoe
 STAMP       := $(VENV)/.installed
 
+# `make table1` and `make table2` with no PROFILE (and no real data) print the record (docs/record.md);
+# every other target, and those two with PROFILE= given, use PROFILE (default fast)
+PROFILE_GIVEN := $(filter-out undefined,$(origin PROFILE))
 PROFILE     ?= fast
 CITYSIM_DIR ?=
 # another dataset through the same chain: make data SOURCE_FORMAT=highd|ngsim SOURCE_DIR=dir
@@ -53,6 +57,8 @@ SOURCE_FORMAT ?= auto
 ifeq ($(origin SOURCE_DIR),command line)
 CITYSIM_DIR := $(SOURCE_DIR)
 endif
+# 1 where `make table1` / `make table2` print the record: no PROFILE given, the surrogate's data
+RECORD_DEFAULT := $(if $(PROFILE_GIVEN),,$(if $(strip $(CITYSIM_DIR)),,1))
 # DATA_DIR, RESULTS_DIR, FIGURES_DIR and SIM_MINUTES of PROFILE (real data get
 # their own outputs, never mixed with the surrogate's): decided by the profile,
 # in replication/profiles.py, which generates this fragment
@@ -171,7 +177,7 @@ RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) replication/extensi
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
                 equivalence claims claims-6s claims-length claims-causal claims-table extension extension-table \
-                diagnosis lookahead
+                diagnosis lookahead record-table record-runs record-group
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
 ENGINE       ?=
@@ -213,10 +219,14 @@ baselines: $(RUNS_BASELINES) ## constant velocity/acceleration, ridge, majority 
 VERIFY_RUNS   = $(MAKE) --no-print-directory $(STAMP) && \
                 $(TMMOE) verify-runs --profile $(PROFILE) --results-dir $(RESULTS_DIR) $(1)
 
-table1: ## Table 1 (TMMOE, LSTM, baselines; both splits) -> RESULTS_DIR/table1.{csv,md}, horizons.*, anticipation.*
+table1: ## no PROFILE: the record's Table 1 from store/, trains nothing -> results/record/; PROFILE=fast: its one-model Table 1
+ifeq ($(RECORD_DEFAULT),1)
+	@$(MAKE) --no-print-directory record-table TABLE=1
+else
 	@$(call ENGINE_RUNS,--table table1)
 	@$(call VERIFY_RUNS,--table table1)
 	@$(MAKE) --no-print-directory table1-stored
+endif
 
 # Table 1 without make table1's run checks, for runs that may have come from store/ (make extension): a stored
 # TMMOE run has no .keras (the store keeps a model under 1 MB only, replication/scheduling/store.py) and no table
@@ -226,11 +236,15 @@ table1-stored: $(STAMP)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table1.md
 	@cat $(RESULTS_DIR)/table1.md $(RESULTS_DIR)/horizons.md $(RESULTS_DIR)/anticipation.md
 
-table2: ## Table 2 (TMMOE at 6 s without coupling degree / conflict indicators) -> RESULTS_DIR/table2.{csv,md}
+table2: ## no PROFILE: the record's Table 2 from store/ -> results/record/; PROFILE=fast: its Table 2 (trained here)
+ifeq ($(RECORD_DEFAULT),1)
+	@$(MAKE) --no-print-directory record-table TABLE=2
+else
 	@$(call ENGINE_RUNS,--table table2)
 	@$(call VERIFY_RUNS,--table table2)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(RESULTS_DIR)/table2.md
 	@cat $(RESULTS_DIR)/table2.md
+endif
 
 tables: ## Table 1 and Table 2 (one parallel make)
 	@$(call ENGINE_RUNS,)
@@ -256,7 +270,7 @@ EXTENSION_VARIANTS ?= $(EXTENSION)-lon# the variant without the lateral path (do
 # a run of the claims profiles, and a model run of an extension profile (one with PAPER_RUNS_; their baselines
 # runs take seconds) or of the fast Table 1 the extension pairs with (made with STORE_RUNS=1 by
 # extension-table), is stored as soon as it finishes
-STORE_PUT    = && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE)
+STORE_PUT    = && $(TMMOE) store put $@ --profile $(PROFILE) --store-dir $(STORE_ROOT)/$(PROFILE) --data-dir $(DATA_DIR)
 AFTER_RUN    = $(if $(filter $(CLAIMS) $(CLAIMS)-causal,$(PROFILE)), $(STORE_PUT), \
                $(if $(and $(or $(PAPER_RUNS_$(PROFILE)),$(STORE_RUNS)),$(filter-out baselines_%,$(notdir $@))), \
                $(STORE_PUT)))
@@ -283,17 +297,73 @@ claims-causal: ## the claims runs at D = 6 s on the vehicle split with causal in
 # one cell group of PROFILE: the data, the stored runs restored, the rest trained (each stored when it finishes)
 claims-cells: $(STAMP)
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
-	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE)
+	$(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --store-dir $(STORE_ROOT)/$(PROFILE) \
+	  --data-dir $(DATA_DIR)
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(CELL_RUNS)
 
 # the verdicts from every run there is (the stored ones restored first); trains nothing
 claims-table: $(STAMP) ## the claims table from the runs done and stored -> results/claims/claims.{csv,md}
-	$(TMMOE) store restore --profile $(CLAIMS) --results-dir $(CLAIMS_RESULTS_DIR) --store-dir $(STORE_ROOT)/$(CLAIMS)
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	$(TMMOE) store restore --profile $(CLAIMS) --results-dir $(CLAIMS_RESULTS_DIR) --store-dir $(STORE_ROOT)/$(CLAIMS) \
+	  --data-dir $(DATA_DIR)
 	$(TMMOE) store restore --profile $(CLAIMS)-causal --results-dir $(CLAIMS_CAUSAL_RESULTS_DIR) \
-	  --store-dir $(STORE_ROOT)/$(CLAIMS)-causal
+	  --store-dir $(STORE_ROOT)/$(CLAIMS)-causal --data-dir $(DATA_DIR)
 	$(TMMOE) claims --profile $(CLAIMS) --results-dir $(CLAIMS_RESULTS_DIR) \
 	  --causal-results-dir $(CLAIMS_CAUSAL_RESULTS_DIR) --quiet
 	@cat $(CLAIMS_RESULTS_DIR)/claims.md
+
+# ---------------------------------------------------------------- the record
+# The record (docs/record.md): the claims runs and the cells they grow by (replication/scheduling/record.py),
+# three models a cell, the baselines beside them, every model run kept in store/. `make table1` and
+# `make table2` with no PROFILE restore the stored runs, make the baselines (seconds each) and print the
+# record's tables; a missing cell shows as not yet computed, with the target that trains it. RETRAIN=1
+# retrains every record run from scratch in results/retrain/ instead (nothing restored, nothing stored).
+RETRAIN      ?=
+RECORD_MK    := results/.runs-record.mk
+RECORD_ROOT  := $(if $(strip $(RETRAIN)),results/retrain,results)
+RECORD_RESULTS_claims        ?= $(RECORD_ROOT)/claims
+RECORD_RESULTS_claims-causal ?= $(RECORD_ROOT)/claims-causal
+RECORD_OUT   ?= $(RECORD_ROOT)/record
+RECORD_PROFILES := claims claims-causal
+RECORD_PUT    = $(if $(strip $(RETRAIN)),,&& $(TMMOE) store put $@ --profile $(1) --store-dir $(STORE_ROOT)/$(1) \
+                --data-dir $(DATA_DIR))
+BASELINE_DEPS := $(RUN_DEPS) $(BASELINE_CODE)
+GROUP        ?= b c d e f
+TABLE        ?= 1
+RECORD_RESTORE = for p in $(RECORD_PROFILES); do $(TMMOE) store restore --profile $$p \
+                 --results-dir $(RECORD_ROOT)/$$p --store-dir $(STORE_ROOT)/$$p --data-dir $(DATA_DIR) || exit $$?; done
+
+RECORD       ?=
+ifneq ($(filter record-table record-group,$(MAKECMDGOALS))$(RECORD),)
+include $(RECORD_MK)
+endif
+
+$(RECORD_MK): replication/scheduling/record.py replication/scheduling/plan.py replication/profiles.py $(STAMP)
+	@mkdir -p $(@D)
+	$(PY) -m replication.scheduling.record > $@.tmp && mv $@.tmp $@
+
+.PHONY: record-table record-runs record-group
+# TABLE=1|2: the data, the stored runs restored (RETRAIN=1: every record run trained instead), the baselines
+record-table: $(STAMP)
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	@$(if $(strip $(RETRAIN)),:,$(RECORD_RESTORE))
+	@$(PARALLEL); $(MAKE) --no-print-directory $$par RECORD=1 $(RECORD_OUT)/overlap.csv $(RECORD_RUNS_a) \
+	  $(if $(strip $(RETRAIN)),$(foreach g,claims $(GROUP),$(RECORD_RUNS_$(g))))
+	@$(TMMOE) record --table $(TABLE) --claims-results-dir $(RECORD_RESULTS_claims) \
+	  --claims-causal-results-dir $(RECORD_RESULTS_claims-causal) --out-dir $(RECORD_OUT) --store-root $(STORE_ROOT) --quiet
+	@cat $(RECORD_OUT)/table$(TABLE).md
+
+# how near the random split's test windows are to training windows (the record's Table 1 shows it)
+$(RECORD_OUT)/overlap.csv: $(SAMPLES) replication/experiments/record.py replication/experiments/dataset.py \
+                           replication/experiments/splits.py | $(STAMP)
+	$(TMMOE) record --overlap --data-dir $(DATA_DIR) --out-dir $(RECORD_OUT)
+
+record-runs: $(STAMP) ## train the record's missing runs group by group (GROUP=b: one group; docs/record.md), each stored in store/ as it finishes
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	@$(RECORD_RESTORE)
+	@$(PARALLEL); for g in $(GROUP); do $(MAKE) --no-print-directory $$par record-group G=$$g || exit $$?; done
+
+record-group: $(RECORD_RUNS_$(G))
 
 # ---------------------------------------------------------------- the extension (not the paper's)
 # tmmoe-cv and lstm-cv (docs/extension.md): the paper's networks with a linear path from the last observed
@@ -307,8 +377,8 @@ EXTENSION_PAPER_DIR = $(call RESULTS_OF,$(EXTENSION_PAPER))
 EXTENSION_PROFILES = $(foreach p,$(EXTENSION) $(EXTENSION_VARIANTS),$(p) $(p)-causal)
 EXTENSION_SUMMARY = $(call RESULTS_OF,$(EXTENSION))/goal-summary.md
 # the stored runs of the extension PROFILE and of the fast profile it pairs with, restored before anything trains
-EXTENSION_RESTORE = $(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) \
-  --store-dir $(STORE_ROOT)/$(PROFILE) && $(TMMOE) store restore --profile $(EXTENSION_PAPER) \
+EXTENSION_RESTORE = $(TMMOE) store restore --profile $(PROFILE) --results-dir $(RESULTS_DIR) --data-dir $(DATA_DIR) \
+  --store-dir $(STORE_ROOT)/$(PROFILE) && $(TMMOE) store restore --profile $(EXTENSION_PAPER) --data-dir $(DATA_DIR) \
   --results-dir $(EXTENSION_PAPER_DIR) --store-dir $(STORE_ROOT)/$(EXTENSION_PAPER)
 .PHONY: extension extension-table extension-goal extension-goal-one extension-summary
 extension: ## the extension models (not the paper's) and the variant, both processings -> results/extension*/table1.md, goal.md
@@ -473,6 +543,9 @@ test-unit: $(STAMP) ## the in-process unit tests only (pytest -m unit)
 .PHONY: help clean distclean
 help: ## list the targets
 	@echo "usage: make TARGET [PROFILE=name] [CITYSIM_DIR=dir] [DATA_DIR=dir]"
+	@echo "which profile: table1 and table2 with no PROFILE print the record (claims and claims-causal, from store/;"
+	@echo "  docs/record.md); claims*, record-runs, extension* and gallery name their own; every other target uses"
+	@echo "  PROFILE (default fast: figures, notebooks, control, diagnosis, lookahead, status, plan, runs, baselines)"
 	@echo "profiles (replication/profiles.py; default fast): $(sort $(PROFILE_NAMES))" | fold -s -w 118 | sed -e 's/ *$$//' -e '2,$$s/^/  /'
 	@grep -hE '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([^:]+):.*## (.*)/  \1\t\2/' | expand -t 18
 

@@ -153,6 +153,7 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
         model_value: ``f(spec) -> (acc, lon_rmse, lat_rmse)`` for model runs.
         baseline_value: ``f(name, spec) -> number`` for each baseline (lat: a tenth of it).
     """
+    from replication import datafiles
     from replication.experiments import metrics
     from replication.scheduling import plan, verify
 
@@ -165,7 +166,9 @@ def write_fake_runs(results_dir: Path, profile, model_value, baseline_value) -> 
                                 lon=pred["lon_pred"], y_lat=truth["lat_true"], lat=pred["lat_pred"])
         io.write_npz(spec.files(results_dir).predictions, **truth, **pred, **_fake_validation(truth),
                      val_intent_prob=pred["intent_prob"])
+        samples = datafiles.samples_path(".", spec.duration, profile.inputs).name
         io.write_json(spec.path(results_dir), {"run": {"kind": "model", "profile": profile.name},
+                                               "data": {"file": samples},
                                                "training": {"stopped": "plateau", "epochs_run": 5, "updates": 50},
                                                "test": test, "files": verify.digests(spec.path(results_dir))})
     trajectory = FAKE_TRAJECTORY_BASELINES + (("constant_velocity_fit", "constant_acceleration_fit")

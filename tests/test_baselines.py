@@ -47,6 +47,31 @@ def test_baselines_on_learnable_toy(samples):
     assert b["ridge"]["lon"]["rmse"] < b["constant_velocity"]["lon"]["rmse"] * 5
 
 
+def test_baselines_give_the_same_bytes_under_one_and_two_blas_threads(samples, monkeypatch):
+    """The fits run on BLAS_THREADS threads whatever the caller's pool: the same bytes under 1 and 2 (a ridge
+    fit on the 2 threads of an unpinned pool differs in its last bits: up to 8.8e-5 m on the claims data)."""
+    from sklearn.linear_model import Ridge
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    seen = []
+    fit = Ridge.fit
+
+    def recording_fit(self, *args, **kwargs):       # the BLAS threads the ridge fit runs on
+        seen.append({p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"})
+        return fit(self, *args, **kwargs)
+
+    monkeypatch.setattr(Ridge, "fit", recording_fit)
+    part = dataset.partition(samples, "random", 0, 3, seed_label=3)
+    out = {}
+    for n in (1, 2):
+        with threadpool_limits(limits=n):
+            out[n] = baselines.predict_baselines(samples, part)
+    assert seen and all(threads == {baselines.BLAS_THREADS} for threads in seen), seen
+    assert out[1].keys() == out[2].keys()
+    for key in out[1]:
+        assert out[1][key].dtype == out[2][key].dtype and out[1][key].tobytes() == out[2][key].tobytes(), key
+
+
 def test_missing_kinematic_features_is_an_input_error(samples):
     part = dataset.partition(samples, "random", 0, 3, seed_label=3)
     renamed = dataset.Samples(**{**samples.__dict__, "feature_names": np.char.add(samples.feature_names, "_x")})

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol_fixtures import make_data_dir, write_fake_runs
+from protocol_fixtures import make_data_dir, write_fake_data, write_fake_runs
 from replication import profiles
 from replication.errors import InputError
 from replication.experiments import bootstrap, claims
-from replication.scheduling import store
+from replication.scheduling import identity, store
 
 P = profiles.get_profile("claims-smoke")
 ROOT = Path(__file__).resolve().parent.parent
@@ -123,12 +123,13 @@ def _runs(tmp_path):
     results = _fake(tmp_path, tmmoe_lon=(0.6, 0.7))
     specs = store.planned(P)
     directory = tmp_path / "store"
+    data = write_fake_data(tmp_path / "data", durations=(6,))
     for spec in specs:
         spec.files(results).timing.write_text(json.dumps({"wall_s": 12.5, "epoch_s": [6.0, 6.5]}))
         if spec.kind == "model":            # a stand-in for the Keras archive: a zip with a config
             with zipfile.ZipFile(spec.files(results).model, "w") as zf:
                 zf.writestr("config.json", json.dumps({"run": spec.name}))
-        store.put(spec.path(results), directory)
+        store.put(spec.path(results), directory, data_dir=data)
     return results, specs, directory
 
 
@@ -142,7 +143,7 @@ def test_stored_runs_restore_byte_for_byte_and_newer_than_the_checkout(tmp_path)
     assert [c["member"] for c in record["spliced"][f"{specs[0].name}.predictions.npz"]] == list(store.SHARED_ARRAYS)
     fresh = tmp_path / "fresh"
     before = time.time() - 1
-    out = store.restore(P, fresh, directory)
+    out = store.restore(P, fresh, directory, data_dir=tmp_path / 'data')
     assert len(out["restored"]) == 8 and not out["present"] and not out["not stored"]
     for spec in specs:
         for role in ("result", "predictions", "history", "timing", "model"):
@@ -150,8 +151,12 @@ def test_stored_runs_restore_byte_for_byte_and_newer_than_the_checkout(tmp_path)
             assert src.is_file() == dst.is_file()
             if src.is_file():
                 assert dst.read_bytes() == src.read_bytes() and dst.stat().st_mtime >= before
-    assert store.restore(P, fresh, directory)["present"] == [s.name for s in specs]   # a rerun restores nothing
-    assert store.put(specs[0].path(results), directory) == store.read_record(directory, specs[0].name)
+    data = tmp_path / "data"
+    assert store.restore(P, fresh, directory, data_dir=data)["present"] == [s.name for s in specs]   # restores nothing
+    assert store.put(specs[0].path(results), directory, data_dir=data) == store.read_record(directory, specs[0].name)
+    # every record names the samples file its run was made from, by content
+    assert {store.read_record(directory, s.name)["samples"]["sha256"] for s in specs} == \
+        {identity.samples_sha256(data / "samples_6s.npz")}
     assert not [p for p in (fresh / "runs").iterdir() if p.name.startswith(".")]
 
 
@@ -209,12 +214,88 @@ def test_a_damaged_or_edited_stored_run_is_refused_by_name_and_nothing_is_served
         where.write_bytes(where.read_bytes()[:-1])
     fresh = tmp_path / "fresh"
     with pytest.raises(InputError) as err:
-        store.restore(P, fresh, directory)
+        store.restore(P, fresh, directory, data_dir=tmp_path / 'data')
     msg = err.value.format()
     assert f"stored run {name} is refused" in msg and str(where) in msg and "make claims" in msg
     assert not (fresh / "runs" / f"{name}.json").exists()
     assert not [p for p in (fresh / "runs").glob(f"{name}*")]
     assert not [p for p in (fresh / "runs").glob(".*")]
+
+
+def test_a_stored_run_made_from_other_data_is_refused_by_name_and_nothing_is_restored(tmp_path):
+    results, specs, directory = _runs(tmp_path)
+    data = tmp_path / "data"
+    before = identity.samples_sha256(data / "samples_6s.npz")
+    with np.load(data / "samples_6s.npz") as z:       # another processing: one target moved by a millimetre
+        arrays = {k: z[k] for k in z.files}
+    arrays["y_lon"][0, 0] += 1e-3
+    np.savez_compressed(data / "samples_6s.npz", **arrays)
+    after = identity.samples_sha256(data / "samples_6s.npz")
+    assert after != before
+    fresh = tmp_path / "fresh"
+    with pytest.raises(InputError) as err:
+        store.restore(P, fresh, directory, data_dir=data)
+    msg = err.value.format()
+    name = specs[0].name
+    assert f"stored run {name} is refused" in msg and "samples_6s.npz" in msg and before[:12] in msg
+    assert after[:12] in msg and f"{name}.store.json" in msg and "RETRAIN=1" in msg
+    assert not (fresh / "runs").exists() or not list((fresh / "runs").iterdir())
+    # the same arrays written again (another write time in the zip) are the same data
+    arrays["y_lon"][0, 0] -= 1e-3
+    np.savez_compressed(data / "samples_6s.npz", **arrays)
+    assert identity.samples_sha256(data / "samples_6s.npz") == before
+    assert len(store.restore(P, fresh, directory, data_dir=data)["restored"]) == len(specs)
+
+
+def _stored_real_layout_run(tmp_path):
+    """A stored run whose test targets are the test part that real-format samples give its split and fold,
+    with its record's samples digest removed (a run stored before records carried one)."""
+    from replication.experiments import dataset
+    from replication.scheduling import verify
+
+    data = make_data_dir(tmp_path / "data", durations=(6,), n_vehicles=30, windows=8)
+    spec = store.planned(P)[0]
+    samples, part = dataset.prepare(data, spec.duration, P, spec.split, spec.fold)
+    test = samples.take(part.test)
+    results = tmp_path / "results"
+    arrays = {"sample_index": test.index, "recording": test.recording, "car_id": test.car_id, "t_end": test.t_end,
+              "intent_true": test.y_intent, "lon_true": test.y_lon, "lat_true": test.y_lat,
+              "intent_prob": np.eye(3, dtype=np.float32)[test.y_intent], "lon_pred": test.y_lon, "lat_pred": test.y_lat}
+    from replication import io
+    io.write_npz(spec.files(results).predictions, **arrays)
+    io.write_json(spec.path(results), {"run": {"kind": "model", "profile": P.name, "duration": spec.duration,
+                                               "split": spec.split, "fold": spec.fold, "drop": None,
+                                               "model": spec.model},
+                                       "data": {"file": "samples_6s.npz"},
+                                       "files": verify.digests(spec.path(results))})
+    with zipfile.ZipFile(spec.files(results).model, "w") as zf:      # a stand-in for the Keras archive
+        zf.writestr("config.json", "{}")
+    directory = tmp_path / "store"
+    store.put(spec.path(results), directory, data_dir=data)
+    path = directory / f"{spec.name}.store.json"
+    record = json.loads(path.read_text())
+    del record["samples"]
+    path.write_text(json.dumps(record))
+    return spec, data, directory
+
+
+def test_attest_records_the_digest_only_where_the_stored_targets_equal_the_local_samples(tmp_path):
+    spec, data, directory = _stored_real_layout_run(tmp_path)
+    with pytest.raises(InputError, match="names no samples digest"):      # an old record is not served unchecked
+        store.restore(P, tmp_path / "fresh", directory, data_dir=data)
+    with np.load(data / "samples_6s.npz") as z:
+        original = {k: z[k] for k in z.files}
+    moved = {**original, "y_lat": original["y_lat"] + np.float32(0.01)}
+    np.savez_compressed(data / "samples_6s.npz", **moved)
+    assert store.attest(P, directory, data) == {"attested": [], "carried": [], "differ": [spec.name]}
+    assert "samples" not in store.read_record(directory, spec.name)
+    np.savez_compressed(data / "samples_6s.npz", **original)
+    assert store.attest(P, directory, data) == {"attested": [spec.name], "carried": [], "differ": []}
+    entry = store.read_record(directory, spec.name)["samples"]
+    assert entry["file"] == "samples_6s.npz" and entry["sha256"] == identity.samples_sha256(data / "samples_6s.npz")
+    assert "window by window" in entry["checked"]
+    assert store.attest(P, directory, data)["carried"] == [spec.name]
+    assert store.restore(P, tmp_path / "fresh", directory, data_dir=data)["restored"] == [spec.name]
 
 
 def test_a_different_run_under_a_stored_name_is_refused(tmp_path):
@@ -226,9 +307,9 @@ def test_a_different_run_under_a_stored_name_is_refused(tmp_path):
     with zipfile.ZipFile(spec.files(other).model, "w") as zf:
         zf.writestr("config.json", "{}")
     with pytest.raises(InputError, match="a different run"):
-        store.put(spec.path(other), directory)
+        store.put(spec.path(other), directory, data_dir=tmp_path / 'data')
     with pytest.raises(InputError, match="differs from the stored run"):
-        store.restore(P, other, directory)
+        store.restore(P, other, directory, data_dir=tmp_path / 'data')
 
 
 def test_every_run_stored_in_the_repository_is_intact_and_planned():
@@ -241,6 +322,10 @@ def test_every_run_stored_in_the_repository_is_intact_and_planned():
             data = store.read_stored(directory, name)
             result = json.loads(data[f"{name}.json"])
             assert result["run"]["profile"] == prof.name and f"{name}.predictions.npz" in data
+            # every stored run names the samples it was made from (store put, or store attest after its
+            # test targets were checked equal to the samples, window by window)
+            samples = store.read_record(directory, name).get("samples") or {}
+            assert samples.get("file") == result["data"]["file"] and len(samples.get("sha256", "")) == 64, name
         leftovers = {p.name.split(".")[0] for p in directory.iterdir() if p.is_file()} - set(store.stored_names(directory))
         assert not leftovers, f"files in {directory} without a record: {sorted(leftovers)}"
         used = {c["sha256"] for n in store.stored_names(directory)

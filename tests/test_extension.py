@@ -307,7 +307,8 @@ def test_make_extension_stores_the_model_runs_it_pairs_with_and_a_plain_table1_s
 
     (tmp_path / ".done").touch()
     plan = dry("extension-table", "PROFILE=extension-smoke")
-    assert f"store restore --profile smoke --results-dir results/smoke --store-dir {tmp_path}/store/smoke" in plan
+    assert f"store restore --profile smoke --data-dir {tmp_path} --results-dir results/smoke " \
+        f"--store-dir {tmp_path}/store/smoke" in plan
     assert "table1-stored PROFILE=smoke STORE_RUNS=1" in plan       # stored TMMOE runs carry no model
     assert "table1-stored PROFILE=extension-smoke" in plan
 
@@ -316,7 +317,8 @@ def test_make_extension_stores_the_model_runs_it_pairs_with_and_a_plain_table1_s
         return [line.split("store put ")[1] for line in out.splitlines() if "store put " in line]
 
     assert puts("tmmoe_6s_random_f0.json", "PROFILE=smoke", "STORE_RUNS=1") \
-        == [f"{tmp_path}/r/runs/tmmoe_6s_random_f0.json --profile smoke --store-dir {tmp_path}/store/smoke"]
+        == [f"{tmp_path}/r/runs/tmmoe_6s_random_f0.json --profile smoke --store-dir {tmp_path}/store/smoke "
+            f"--data-dir {tmp_path}"]
     assert puts("tmmoe_6s_random_f0.json", "PROFILE=smoke") == []                   # a plain make table1
     assert puts("baselines_6s_random_f0.json", "PROFILE=smoke", "STORE_RUNS=1") == []  # seconds to remake
     assert len(puts("tmmoe-cv_6s_random_f0.json", "PROFILE=extension-smoke")) == 1

@@ -85,7 +85,7 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
     git(root, "commit", "-qam", "c")
     problems = readme.check_provenance(root)
     assert len(problems) == 1 and "replication/data/x.py" in problems[0]
-    assert "regenerate it (`make table1`) and run `make readme`" in problems[0]
+    assert "regenerate it (`make table1 PROFILE=fast`) and run `make readme`" in problems[0]
     # runs from uncommitted code, and a table without the line, are named too
     snap.write_text(f"# Table 1\n\n{PROVENANCE} model runs of commit `{made[:12]}` (with uncommitted changes "
                     "under replication/).\n")
@@ -97,8 +97,10 @@ def test_provenance_check_follows_the_result_code_not_its_docstrings(tmp_path):
 
 
 @pytest.mark.parametrize("source, command", [
-    ("results/table1.md", "make table1"), ("results/fast-causal/horizons.md", "make table1 PROFILE=fast-causal"),
-    ("results/fast-causal/diagnosis.md", "make diagnosis PROFILE=fast-causal"), ("results/table2.md", "make table2"),
+    ("results/table1.md", "make table1 PROFILE=fast"), ("results/fast-causal/horizons.md", "make table1 PROFILE=fast-causal"),
+    ("results/fast-causal/diagnosis.md", "make diagnosis PROFILE=fast-causal"),
+    ("results/table2.md", "make table2 PROFILE=fast"), ("results/diagnosis.md", "make diagnosis"),
+    ("results/record/table1.md", "make table1"), ("results/record/table2.md", "make table2"),
     ("results/claims/claims.md", "make claims-table"), ("results/control/convergence.md", "make control"),
     ("results/extension-lon-causal/goal.md", "make extension-goal"), ("results/extension/table1.md", "make extension"),
     ("data/data_report.md", "make data"), ("results/fresh_clone_test.md", "make fresh-clone FRESH_TARGET=test"),
@@ -150,10 +152,23 @@ def test_what_a_kind_of_run_is_said_not_to_run_it_does_not_import(kind):
     assert not wrong, f"{kind} import {wrong}: take them out of readme.RUN_KIND_EXCLUDES and the Makefile's deps"
 
 
+@pytest.mark.parametrize("renderer", sorted({"replication/experiments/tables.py", "replication/experiments/control.py",
+                                              "replication/experiments/lookahead.py"}
+                                             | {m for r in readme.OWN_RENDERER.values() for m in readme.renderer_modules(r)
+                                                if m.endswith(".py") and "/experiments/" in m}))
+def test_no_renderer_imports_what_the_rendering_is_said_not_to_run(renderer):
+    imported = readme.imported_modules(config.ROOT, renderer)
+    wrong = sorted(m for m in imported for x in readme.RUN_KIND_EXCLUDES["rendered at"] if m == x)
+    # the diagnosis's experiments (its own trainings) do not run the baselines' fits either
+    wrong += sorted(m for m in readme.imported_modules(config.ROOT, "replication/experiments/diagnosis.py")
+                    for x in readme.RUN_KIND_EXCLUDES["experiments run at"] if m == x)
+    assert not wrong, f"{renderer} imports {wrong}: take them out of RUN_KIND_EXCLUDES['rendered at']"
+
+
 @pytest.mark.parametrize("kind", sorted(readme.RUN_KIND_ENTRY))
 def test_a_module_that_renders_one_table_is_imported_by_no_run_and_no_other_table(kind):
     imported = readme.imported_modules(config.ROOT, readme.RUN_KIND_ENTRY[kind])
-    assert not set(readme.OWN_RENDERER.values()) & imported
+    assert not {m for r in readme.OWN_RENDERER.values() for m in readme.renderer_modules(r)} & imported
 
 
 def test_the_readme_run_tables_come_from_heads_result_code():

@@ -51,6 +51,12 @@ The learned baselines fit on the same fitting part as the deep models' fold
 and are evaluated on the same test set (same :func:`dataset.prepare`), so the
 rows are comparable fold by fold.
 
+Every fit runs on :data:`BLAS_THREADS` BLAS/OpenMP threads, whatever the
+machine, its load or the engine that runs it (``make``, ``tmmoe runs --engine
+ray``): a matrix product summed by another number of threads is summed in
+another order, and the ridge fit's last bits move with it. So a baselines run
+gives the same bytes everywhere (tests/test_baselines.py).
+
     tmmoe baselines --profile fast --duration 6 --split vehicle --fold 0 \
         --data-dir data --out results/runs/baselines_6s_vehicle_f0.json
 """
@@ -78,6 +84,8 @@ FIT_LENGTHS = (3, 5, 10, 15, 20, 30)
 """Trailing window lengths (10 Hz steps, 0.3 ... 3 s) a fit may use; the fitting part picks one per task."""
 LONGITUDINAL_BASELINES = ("idm",)
 INTENT_BASELINES = ("majority", "logistic_regression")
+BLAS_THREADS = 1
+"""BLAS and OpenMP threads of every baseline fit (threadpoolctl, scikit-learn's own dependency)."""
 
 # The target vehicle's kinematics at the window end, in the frame of y_lon and
 # y_lat (road frame: longitudinal along the carriageway, lateral across it).
@@ -205,6 +213,13 @@ def predict_baselines(samples: dataset.Samples, part: dataset.Partition,
         N = ``len(part.test)``, and ``val_logistic_regression_prob`` (M, 3)
         on the M windows of ``part.val``.
     """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=BLAS_THREADS):
+        return _predict_baselines(samples, part, trailing_fits)
+
+
+def _predict_baselines(samples: dataset.Samples, part: dataset.Partition, trailing_fits: bool) -> dict:
     from sklearn.linear_model import LogisticRegression, Ridge
 
     fit, test, val = samples.take(part.fit), samples.take(part.test), samples.take(part.val)

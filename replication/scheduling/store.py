@@ -11,16 +11,27 @@ A run under ``RESULTS_DIR/runs/`` lives as long as the checkout it was made in.
   every run of a cell holds alike and which are kept once, in
   ``shared/<sha256>``, and spliced back byte for byte;
 * ``<name>.store.json``: the archive's size and SHA-256, every member's (as
-  the run wrote it), the splices, and the commit that stored it.
+  the run wrote it), the splices, the commit that stored it, and ``samples``:
+  the samples file the run was made from and its content digest
+  (:func:`replication.scheduling.identity.samples_sha256`).
 
 ``tmmoe store restore`` unpacks every stored run of a profile that
 ``RESULTS_DIR`` lacks, after checking the archive, every member and the run's
 own digests, so a damaged or edited stored run is refused by name and never
-served. The restored files are written atomically and dated now, so that make
-takes them as newer than the data and code of the checkout they land in.
+served; a run made from other data than the local samples file is refused by
+name too (:func:`replication.scheduling.identity.check`), so that nothing is
+paired across different data. The restored files are written atomically and
+dated now, so that make takes them as newer than the data and code of the
+checkout they land in.
 
-    tmmoe store put --profile claims results/claims/runs/tmmoe_6s_random_f0.json
-    tmmoe store restore --profile claims     # before `make claims` trains anything
+A run stored before records carried ``samples`` gets it from ``tmmoe store
+attest`` (:func:`attest`), and only after its stored test targets were found
+equal, window by window, to the test part that the local samples file gives
+the run's split and fold.
+
+    tmmoe store put --profile claims --data-dir data results/claims/runs/tmmoe_6s_random_f0.json
+    tmmoe store restore --profile claims --data-dir data     # before `make claims` trains anything
+    tmmoe store attest --profile claims --data-dir data      # a digest for every stored run lacking one
 """
 
 from __future__ import annotations
@@ -33,13 +44,15 @@ import lzma
 import os
 import tarfile
 import struct
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
 from replication import config, io, profiles, versions
 from replication.errors import InputError
-from replication.scheduling import plan, verify
+from replication.scheduling import identity, plan, verify
+from replication.scheduling import record as record_cells
 from replication.scheduling.plan import RunFiles
 
 MAX_MODEL_BYTES = 1 << 20
@@ -109,11 +122,19 @@ def stored_names(directory: Path) -> list[str]:
     return sorted(p.name.removesuffix(".store.json") for p in Path(directory).glob("*.store.json"))
 
 
-def put(result_path: str | Path, directory: str | Path) -> dict:
+def samples_entry(result: dict, data_dir: str | Path, checked: str) -> dict:
+    """The record's ``samples``: the file a run's result names in ``data_dir``, its content digest, and
+    how the two were tied (``checked``)."""
+    name = result["data"]["file"]
+    return {"file": name, "sha256": identity.samples_sha256(Path(data_dir) / name), "checked": checked}
+
+
+def put(result_path: str | Path, directory: str | Path, *, data_dir: str | Path) -> dict:
     """Store the finished run ``result_path`` in ``directory``; returns its ``.store.json`` record.
 
     The run is verified first (:func:`verify.verify_run`); a run stored already is
-    checked against the store and left as it is.
+    checked against the store and left as it is. ``data_dir``: the folder of the samples file the run
+    was made from (make stores a run in the recipe that trained it), whose digest the record keeps.
     """
     files = RunFiles.of(result_path)
     name, directory = files.result.stem, Path(directory)
@@ -150,7 +171,8 @@ def put(result_path: str | Path, directory: str | Path) -> dict:
     record = {"run": name, "archive": _digest(archive),
               "members": {m: _digest(d) for m, d in sorted(members.items())},
               "spliced": {files.predictions.name: cuts} if cuts else {},
-              "stored_at_commit": (versions.git_state() or {}).get("commit")}
+              "stored_at_commit": (versions.git_state() or {}).get("commit"),
+              "samples": samples_entry(json.loads(result_bytes), data_dir, "stored by the process that trained it")}
     with io.atomic_path(directory / f"{name}.tar.xz") as tmp:
         tmp.write_bytes(archive)
     with io.atomic_path(directory / f"{name}.json") as tmp:
@@ -241,11 +263,14 @@ def restore_run(directory: str | Path, name: str, runs_dir: str | Path) -> Path:
     return runs_dir / result_name
 
 
-def restore(profile: profiles.Profile, results_dir: str | Path, directory: str | Path) -> dict[str, list[str]]:
+def restore(profile: profiles.Profile, results_dir: str | Path, directory: str | Path, *,
+            data_dir: str | Path) -> dict[str, list[str]]:
     """Restore every stored run of ``profile`` that ``results_dir`` lacks.
 
     Returns ``{"restored": [...], "present": [...], "not stored": [...]}`` (run names). A run present
-    in ``results_dir`` and in the store must be the stored run (its result file byte for byte).
+    in ``results_dir`` and in the store must be the stored run (its result file byte for byte). Every
+    stored run, restored or present, must have been made from the samples file of ``data_dir``
+    (:func:`replication.scheduling.identity.check`); one that was not stops the restore by name.
     """
     directory, runs_dir = Path(directory), Path(results_dir) / "runs"
     stored = set(stored_names(directory))
@@ -253,8 +278,10 @@ def restore(profile: profiles.Profile, results_dir: str | Path, directory: str |
     for spec in planned(profile):
         if spec.name not in stored:
             out["not stored"].append(spec.name)
-        elif spec.path(results_dir).is_file():
-            record = read_record(directory, spec.name)
+            continue
+        record = read_record(directory, spec.name)
+        identity.check(spec.name, record.get("samples"), data_dir, directory / f"{spec.name}.store.json")
+        if spec.path(results_dir).is_file():
             if _digest(spec.path(results_dir).read_bytes()) != record["members"][f"{spec.name}.json"]:
                 raise InputError(f"run {spec.name} differs from the stored run of that name",
                                  path=spec.path(results_dir),
@@ -268,9 +295,56 @@ def restore(profile: profiles.Profile, results_dir: str | Path, directory: str |
 
 
 def planned(profile: profiles.Profile) -> list[plan.RunSpec]:
-    """Every model run of the profile (Table 1's, then Table 2's), each once: the claims compare models
-    with models, so the baselines runs are not part of them (docs/claims.md)."""
-    return list({s.name: s for s in plan.table1_runs(profile) + plan.table2_runs(profile)}.values())
+    """Every model run of the profile (Table 1's, then Table 2's, then the record's cells of it,
+    :mod:`.record`), each once: the claims compare models with models, so the baselines runs are not
+    part of them (docs/claims.md)."""
+    specs = plan.table1_runs(profile) + plan.table2_runs(profile) + record_cells.model_runs(profile.name)
+    return list({s.name: s for s in specs}.values())
+
+
+TARGET_ARRAYS = {"sample_index": "index", "recording": "recording", "car_id": "car_id", "t_end": "t_end",
+                 "intent_true": "y_intent", "lon_true": "y_lon", "lat_true": "y_lat"}
+"""A stored run's test-set arrays (its predictions file) and the samples' fields they must equal."""
+
+
+def attest(profile: profiles.Profile, directory: str | Path, data_dir: str | Path) -> dict[str, list[str]]:
+    """Record the samples digest of every stored run of ``directory`` whose record lacks one, after checking
+    that its stored test targets (:data:`TARGET_ARRAYS`) equal, window by window, the test part that the
+    local samples give its split and fold (:func:`replication.experiments.dataset.prepare`).
+
+    Returns ``{"attested": [...], "carried": [...], "differ": [...]}`` (run names; ``carried``: a digest
+    recorded already). A run whose targets differ keeps its record as it is and is named in ``differ``.
+    """
+    import numpy as np
+
+    from replication.experiments import dataset
+
+    directory = Path(directory)
+    out: dict[str, list[str]] = {"attested": [], "carried": [], "differ": []}
+    for name in stored_names(directory):
+        rec = read_record(directory, name)
+        if rec.get("samples"):
+            out["carried"].append(name)
+            continue
+        data = read_stored(directory, name)
+        result = json.loads(data[f"{name}.json"])
+        run = result["run"]
+        samples, part = dataset.prepare(data_dir, run["duration"], profiles.get_profile(run["profile"]),
+                                        run["split"], run["fold"], run.get("drop"))
+        test = samples.take(part.test)
+        with np.load(_io.BytesIO(data[f"{name}.predictions.npz"]), allow_pickle=False) as z:
+            same = all(np.array_equal(z[a], getattr(test, f)) and z[a].dtype == getattr(test, f).dtype
+                       for a, f in TARGET_ARRAYS.items())
+        if not same:
+            out["differ"].append(name)
+            continue
+        commit = (versions.git_state() or {}).get("commit")
+        rec["samples"] = samples_entry(result, data_dir, f"its {len(test)} stored test windows equal the local "
+                                                         f"samples' window by window (tmmoe store attest at "
+                                                         f"commit {commit})")
+        io.write_json(directory / f"{name}.store.json", rec)
+        out["attested"].append(name)
+    return out
 
 
 def size_report(directory: str | Path) -> list[dict]:
@@ -286,32 +360,46 @@ def size_report(directory: str | Path) -> list[dict]:
 
 # --- the command ----------------------------------------------------------------------------
 def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("action", choices=("put", "restore", "check", "size"),
+    parser.add_argument("action", choices=("put", "restore", "check", "attest", "size"),
                         help="put: store finished runs; restore: unpack the stored runs RESULTS_DIR lacks; "
-                             "check: verify every stored run; size: bytes per stored run")
+                             "check: verify every stored run; attest: record the samples digest of every stored "
+                             "run lacking one, after checking its test targets against the local samples; "
+                             "size: bytes per stored run")
     parser.add_argument("runs", nargs="*", help="put: the result files (X.json) to store "
                                                 "(default: every finished run of the profile)")
     profiles.add_argument(parser, default="claims", what="the profile whose runs to store or restore")
     parser.add_argument("--results-dir", default=None, help="default: the profile's")
     parser.add_argument("--store-dir", default=None, help="default: STORE_DIR, else store/<profile>/")
+    parser.add_argument("--data-dir", default=None,
+                        help="the samples the runs were made from (put), are checked against (restore, attest); "
+                             "default: the profile's (DATA_DIR if set)")
 
 
 def command(args: argparse.Namespace) -> int:
     profile = profiles.get_profile(args.profile)
     results_dir = Path(args.results_dir) if args.results_dir else profiles.default_dir("results", profile)
     directory = Path(args.store_dir) if args.store_dir else store_dir(profile.name)
+    data_dir = Path(args.data_dir) if args.data_dir else profiles.default_dir("data", profile)
     if args.action == "put":
         paths = [Path(p) for p in args.runs] or [s.path(results_dir) for s in planned(profile)
                                                  if s.path(results_dir).is_file()]
         for p in paths:
-            record = put(p, directory)
+            record = put(p, directory, data_dir=data_dir)
             print(f"store: {record['run']} in {directory} ({record['archive']['bytes'] / 1e6:.2f} MB archive)")
         return 0
     if args.action == "restore":
-        out = restore(profile, results_dir, directory)
+        out = restore(profile, results_dir, directory, data_dir=data_dir)
         print(f"store: {len(out['restored'])} run(s) restored into {results_dir}/runs, "
               f"{len(out['present'])} present already, {len(out['not stored'])} not stored")
         return 0
+    if args.action == "attest":
+        out = attest(profile, directory, data_dir)
+        print(f"store: {len(out['attested'])} run(s) attested against {data_dir}, {len(out['carried'])} carried a "
+              f"digest already, {len(out['differ'])} differ")
+        for name in out["differ"]:
+            print(f"error: stored run {name}: its test targets differ from {data_dir}'s samples; no digest "
+                  "recorded", file=sys.stderr)
+        return 1 if out["differ"] else 0
     if args.action == "check":
         names = stored_names(directory)
         for name in names:

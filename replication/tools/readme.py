@@ -48,6 +48,12 @@ EXTENSION_PROFILES = tuple(name for name in profiles.PROFILES
 """The extension profiles whose results the docs quote, both processings (what ``make extension`` makes)."""
 EXTENSION_GOALS = ("results/extension/goal-summary.md", *(f"results/{p}/goal.md" for p in EXTENSION_PROFILES))
 """The extension's goal: its summary (README) and its pages (docs/extension.md), one per extension profile."""
+RECORD_PAGES = ("results/record/table1.md", "results/record/table2.md")
+"""The record's Table 1 and Table 2 (docs/record.md): ``make table1`` and ``make table2`` with no PROFILE."""
+RECORD_CODE = ("replication/experiments/record.py", "replication/scheduling/record.py")
+"""The record's renderer and its cell list (which runs exist): the record's pages alone depend on them."""
+RECORD_GOALS = ("table1", "table2")
+"""Goals that print the record with no ``PROFILE=``: a profile's own page of that name needs ``PROFILE=``."""
 EXTENSION_TABLES = tuple(f"results/{p}/{page}.md" for p in EXTENSION_PROFILES
                          for page in ("table1", "horizons", "anticipation"))
 """The extension profiles' Table 1, errors at fixed horizons and anticipation (docs/extension-results.md)."""
@@ -55,7 +61,7 @@ RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
               "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md",
-              "results/claims/claims.md", *EXTENSION_GOALS, *EXTENSION_TABLES)
+              "results/claims/claims.md", *EXTENSION_GOALS, *EXTENSION_TABLES, *RECORD_PAGES)
 """Generated sources made from trained runs: each names the commit of its runs."""
 PAGE_GOALS = {"claims.md": "claims-table", "goal.md": "extension-goal", "goal-summary.md": "extension-goal",
               "table2.md": "table2", "convergence.md": "control", "lookahead.md": "lookahead",
@@ -74,7 +80,7 @@ RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/predict.py", ":(exclude)replication/serving.py",
                ":(exclude)replication/registration.py",
                ":(exclude)replication/scheduling/engine.py", ":(exclude)replication/scheduling/status.py",
-               ":(exclude)replication/scheduling/store.py",
+               ":(exclude)replication/scheduling/store.py", ":(exclude)replication/scheduling/identity.py",
                # their paths before scheduling moved to replication/scheduling/
                ":(exclude)replication/experiments/engine.py", ":(exclude)replication/experiments/status.py")
 """Git pathspec of the code whose change changes a result: data, processing, models, the protocol,
@@ -83,25 +89,33 @@ TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/coll
               "replication/experiments/provenance.py", "replication/experiments/horizons.py",
               "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py",
               "replication/experiments/lookahead.py", "replication/experiments/claims.py",
-              "replication/experiments/goal.py")
+              "replication/experiments/goal.py", "replication/experiments/record.py")
 """Modules that only read finished runs and render tables: no run imports them."""
 ANALYSIS_ONLY = ("replication/experiments/diagnosis.py",)
 """Experiments beside the protocol (docs/diagnosis.md): no run of a table imports them."""
+BASELINE_ONLY = ("replication/experiments/baselines.py", "replication/experiments/kalman.py",
+                 "replication/experiments/idm.py")
+"""The baselines' fits: the baselines runs alone run them."""
+CELL_LIST = ("replication/scheduling/record.py",)
+"""Which runs the record holds: no run imports it, so a new cell changes no run."""
 RUN_KIND_EXCLUDES = {
-    "model runs": TABLE_ONLY + ANALYSIS_ONLY + ("replication/experiments/baselines.py",
-                                                "replication/experiments/kalman.py", "replication/experiments/idm.py"),
-    "baselines runs": TABLE_ONLY + ANALYSIS_ONLY + ("replication/models", "replication/experiments/run.py",
+    "model runs": TABLE_ONLY + ANALYSIS_ONLY + CELL_LIST + BASELINE_ONLY,
+    "baselines runs": TABLE_ONLY + ANALYSIS_ONLY + CELL_LIST + ("replication/models", "replication/experiments/run.py",
                                                     "replication/scheduling/checkpoint.py",
                                                     "replication/experiments/checkpoint.py"),
     "runs": (),                 # tables made before they named the kind of their runs: all the result code
-    "rendered at": ANALYSIS_ONLY,   # the process that wrote the table: all the result code but the analyses
-    "experiments run at": (),   # a report whose process trained its own models (docs/diagnosis.md): all of it
+    # the process that wrote the table: all the result code but the analyses and the baselines' fits (no
+    # renderer imports them: tests/test_readme.py)
+    "rendered at": ANALYSIS_ONLY + BASELINE_ONLY,
+    # a report whose process trained its own models (docs/diagnosis.md): all of it but the baselines' fits
+    "experiments run at": BASELINE_ONLY,
 }
 """What each kind of producer named on a provenance line does not run: a change there leaves its outputs
 valid (the Makefile's run rules do not depend on it either; tests/test_readme.py checks each against the
 imports of its entry module in :data:`RUN_KIND_ENTRY`)."""
 OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py",
-                **{goal: "replication/experiments/goal.py" for goal in EXTENSION_GOALS}}
+                **{goal: "replication/experiments/goal.py" for goal in EXTENSION_GOALS},
+                **{page: RECORD_CODE for page in RECORD_PAGES}}
 """Modules that render one table only (no run and no other table's rendering imports them): a change there
 is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
@@ -350,7 +364,9 @@ def check_provenance(root: Path) -> list[str]:
                 who = {"rendered at": "rendering", "experiments run at": "experiments"}.get(kind, kind)
                 problems.append(f"{source}: its {who} used uncommitted code: "
                                 "commit, regenerate, `make readme`")
-            others = tuple(dict.fromkeys(m for m in OWN_RENDERER.values() if m != OWN_RENDERER.get(source)))
+            mine = set(renderer_modules(OWN_RENDERER.get(source, ())))
+            others = tuple(dict.fromkeys(m for r in OWN_RENDERER.values() for m in renderer_modules(r)
+                                         if m not in mine))
             scope = RESULT_CODE + tuple(f":(exclude){p}" for p in RUN_KIND_EXCLUDES[kind] + others)
             for commit in COMMIT.findall(m["commits"]):
                 files = code_changes(root, commit, "HEAD", scope)
@@ -364,6 +380,11 @@ def check_provenance(root: Path) -> list[str]:
                                     f"({', '.join(files[:5])}{' ...' if len(files) > 5 else ''}): regenerate it "
                                     f"(`{regenerate_command(source)}`) and run `make readme`")
     return problems
+
+
+def renderer_modules(renderer: str | tuple[str, ...]) -> tuple[str, ...]:
+    """The modules of an :data:`OWN_RENDERER` entry (one module, or several)."""
+    return (renderer,) if isinstance(renderer, str) else tuple(renderer)
 
 
 def regenerate_command(source: str) -> str:
@@ -381,7 +402,7 @@ def regenerate_command(source: str) -> str:
     goal = PAGE_GOALS.get(path.name, "table1")
     if goal == "table1" and profile in EXTENSION_PROFILES:
         return "make extension"      # restores the stored runs, then every extension profile's tables
-    if goal in PROFILE_FREE_GOALS or profile in (None, profiles.FAST.name):
+    if goal in PROFILE_FREE_GOALS or profile is None or (profile == profiles.FAST.name and goal not in RECORD_GOALS):
         return f"make {goal}"
     return f"make {goal} PROFILE={profile}"
 
