@@ -165,9 +165,11 @@ TABLE_CODE   := $(addprefix replication/experiments/,tables.py collect.py proven
                 bootstrap.py) \
                 replication/scheduling/plan.py
 LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table 1s, runs no step of a run
-SCHEDULING_CODE := replication/scheduling/engine.py replication/scheduling/store.py# schedules or stores runs, runs no step of one
+SCHEDULING_CODE := replication/scheduling/engine.py replication/scheduling/store.py replication/scheduling/identity.py \
+                replication/scheduling/record.py# schedules, lists, stores or checks runs, runs no step of one
 ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
-CLAIMS_CODE  := replication/experiments/claims.py# the claims table (docs/claims.md): reads finished runs
+CLAIMS_CODE  := replication/experiments/claims.py replication/experiments/record.py# the claims table and the record's
+# pages (docs/claims.md, docs/record.md): read finished runs
 GOAL_CODE    := replication/experiments/goal.py# the extension's goal (docs/extension.md): reads finished runs
 BASELINE_CODE := $(addprefix replication/experiments/,baselines.py kalman.py idm.py)
 RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) replication/extension.py \

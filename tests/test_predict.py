@@ -328,3 +328,50 @@ def test_tmmoe_version(capsys):
     assert cli.main(["--version"]) == 0
     line = capsys.readouterr().out.strip()
     assert line.startswith(f"tmmoe-replication {replication.__version__}") and "keras " in line
+
+
+# --------------------------------------------------------------- the shipped TMMOE
+SHIPPED = ("claims-causal", "tmmoe_6s_vehicle_f0")
+"""The record's TMMOE that the repository ships with its model (causal inputs, vehicle split, D = 6 s, fold 0)."""
+
+
+def _data_of(record: dict, tmp_path: Path) -> Path:
+    """A data folder whose samples are the ones the stored run names: this checkout's ``data/`` when its samples
+    are those, else the surrogate simulated and processed afresh in ``tmp_path`` (as a fresh clone does)."""
+    from replication.scheduling import identity
+
+    name, digest = record["samples"]["file"], record["samples"]["sha256"]
+    here = ROOT / "data"
+    if (here / name).is_file() and identity.samples_sha256(here / name) == digest:
+        return here
+    data = tmp_path / "data"
+    r = subprocess.run(["make", "--no-print-directory", "data", f"DATA_DIR={data}"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=1800)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert identity.samples_sha256(data / name) == digest, "this platform's surrogate differs from the stored run's"
+    return data
+
+
+@pytest.mark.slow
+def test_the_shipped_tmmoe_predicts_its_stored_predictions_without_training(tmp_path, capsys):
+    from replication.scheduling import store
+
+    profile, name = SHIPPED
+    directory = ROOT / "store" / profile
+    record = store.read_record(directory, name)
+    assert f"{name}.keras" in record["members"], "the shipped TMMOE's model is not in the store"
+    runs = tmp_path / "runs"
+    result = store.restore_run(directory, name, runs)
+    data = _data_of(record, tmp_path)
+    out = tmp_path / "p.csv"
+    assert cli.main(["predict", "--run", str(result), "--samples", str(data / record["samples"]["file"]),
+                     "--out", str(out)]) == 0
+    assert "windows" in capsys.readouterr().out
+    frame = pd.read_csv(out)
+    with np.load(runs / f"{name}.predictions.npz") as z:
+        saved = {k: z[k] for k in z.files}
+    rows = frame.iloc[saved["sample_index"]]
+    np.testing.assert_array_equal(rows["carId"], saved["car_id"])
+    np.testing.assert_allclose(rows[list(predict.PROBABILITY_COLUMNS)], saved["intent_prob"], atol=TOL)
+    np.testing.assert_allclose(rows[list(predict.LON_COLUMNS)], saved["lon_pred"], atol=TOL)
+    np.testing.assert_allclose(rows[list(predict.LAT_COLUMNS)], saved["lat_pred"], atol=TOL)

@@ -96,6 +96,7 @@ class Record:
         self.store_root = Path(store_root) if store_root else config.ROOT / "store"
         self.preds = {p: RunPredictions(d) for p, d in self.results.items()}
         self.read: dict[str, dict] = {}
+        self.specs: dict[str, RunSpec] = {}
 
     def runs(self, prof: str, spec_of, folds=cells_of.FOLDS) -> list[RunSpec]:
         """The runs of ``prof`` that are done among ``spec_of(fold)`` for every fold."""
@@ -103,6 +104,7 @@ class Record:
         present = [s for s in specs if s.path(self.results[prof]).is_file()]
         got = self.preds[prof].runs(present, profiles.get_profile(prof))
         self.read.update({f"{prof}/{k}": v for k, v in got.items()})
+        self.specs.update({f"{prof}/{s.name}": s for s in present})
         return present
 
     def model(self, prof: str, d: int, split: str, model: str, drop: str | None = None) -> list[RunSpec]:
@@ -138,10 +140,11 @@ class Record:
         the baselines beside them were fitted on (:mod:`replication.scheduling.identity`)."""
         if data_dir is None:
             return
-        local = identity.samples_sha256(datafiles.samples_path(data_dir, d, profiles.get_profile(prof).inputs))
+        path = datafiles.samples_path(data_dir, d, profiles.get_profile(prof).inputs)
         for name in NETWORKS:
             for spec in self.model(prof, d, split, name):
                 stored = self.stored_samples(prof, spec)
+                local = identity.samples_sha256(path) if stored else None
                 if stored and stored != local:
                     raise InputError(f"run {spec.name} was made from other data than the local samples that its "
                                      f"baselines are fitted on (samples {stored[:12]}... against {local[:12]}...)",
@@ -443,11 +446,6 @@ def table2_markdown(frame: pd.DataFrame, verdicts: pd.DataFrame, provenance: lis
     return "\n".join(lines + [""] + retrain + [""] + provenance + [""])
 
 
-def _spec(result: dict) -> RunSpec:
-    r = result["run"]
-    return RunSpec("model", r["duration"], r["split"], r["fold"], model=r["model"], drop=r.get("drop"))
-
-
 def retrain_lines(rec: Record) -> list[str]:
     """Which runs came from the store, and what retraining every one of them from scratch costs."""
     walls, stored, commits = [], 0, set()
@@ -455,7 +453,7 @@ def retrain_lines(rec: Record) -> list[str]:
         prof, name = key.split("/", 1)
         if result["run"]["kind"] != "model":
             continue
-        if rec.stored_record(prof, _spec(result)) is not None:
+        if rec.stored_record(prof, rec.specs[key]) is not None:
             stored += 1
             commits.add(((result.get("environment") or {}).get("git") or {}).get("commit", "?")[:12])
         timing = rec.results[prof] / "runs" / f"{name}.timing.json"
@@ -469,9 +467,81 @@ def retrain_lines(rec: Record) -> list[str]:
             "cores; the runs not yet computed come on top)."]
 
 
+def _span(values) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:+.3f}" if round(lo, 3) == round(hi, 3) else f"{lo:+.3f} to {hi:+.3f}"
+
+
+def _count(rows: pd.DataFrame, verdict: str) -> str:
+    picked = rows[rows.verdict == verdict]
+    return f"{len(picked)} of {len(rows)}"
+
+
+def summary_markdown(verdicts: pd.DataFrame, table2: pd.DataFrame, near: pd.DataFrame | None,
+                     provenance: list[str]) -> str:
+    """The README's findings, each from the record's verdicts (cells at n = 3 only), with what they rest on."""
+    done = verdicts[verdicts.verdict != "not yet computed"]
+    claim = done[(done.kind == "paper's claim") & (done.claim == "TMMOE beats LSTM")]
+    vs = done[done.kind == "network vs best baseline"]
+    lines = ["# The record's findings", "",
+             "Every finding is on the SUMO surrogate of Freeway B (docs/surrogate.md), never on CitySim; the "
+             "paper's numbers are CitySim's. Each rests on the cells of the record's Table 1 "
+             "(results/record/table1.md) that hold three models, n = 3 per model and cell (folds 0-2, every "
+             "training window), with the two-level interval of docs/claims.md.", ""]
+    cells = sorted(set(claim.cell), key=list(dict.fromkeys(verdicts.cell)).index)
+    lines.append(f"* **TMMOE against the LSTM** (the paper's main claim), in {len(cells)} cells "
+                 f"({'; '.join(cells)}):")
+    for task, label in (("lon", "longitudinal RMSE"), ("lat", "lateral RMSE"), ("intent", "intention accuracy")):
+        rows = claim[claim.task == task]
+        if rows.empty:
+            continue
+        parts = [f"{v} in {_count(rows, v)} cells" for v in ("supported", "contradicted", "not resolved")
+                 if (rows.verdict == v).any()]
+        lines.append(f"  - {label} {', '.join(parts)} (TMMOE minus LSTM {_span(rows['diff'])}"
+                     f"{' m' if task != 'intent' else ''}).")
+    for split, words in (("random", "random split"), ("vehicle", "vehicle split")):
+        rows = vs[vs.cell.str.contains(f"{split} split")]
+        if rows.empty:
+            continue
+        lines.append(f"* **The networks against the best baseline, {words}** ({len(set(rows.cell))} cells):")
+        for task, label in (("lon", "longitudinal RMSE"), ("lat", "lateral RMSE"), ("intent", "intention accuracy")):
+            for net in NETWORKS:
+                r = rows[(rows.task == task) & (rows.a == net)]
+                if r.empty:
+                    continue
+                parts = [f"{v} in {_count(r, v)}" for v in ("network better", "baseline better", "not resolved")
+                         if (r.verdict == v).any()]
+                best = ", ".join(sorted({MODEL_LABEL.get(b, b) for b in r.b}))
+                lines.append(f"  - {row_label(net)}, {label} against {best}: {', '.join(parts)} "
+                             f"(network minus baseline {_span(r['diff'])}{' m' if task != 'intent' else ''}).")
+    if near is not None and not near.empty:
+        six = near[near.duration == 6]
+        pick = {s: six[(six.split == s) & (six.training == "fitting + validation")] for s in profiles.SPLITS}
+        lines.append(f"* **Why the splits differ:** under the random split {pick['random']['share_0.5s'].min() * 100:.1f} % "
+                     f"of the 6 s test windows have a training window of the same vehicle ending at most 0.5 s from "
+                     f"theirs ({pick['random']['share_0.1s'].min() * 100:.1f} % at most 0.1 s), so that the two share "
+                     f"all but that of their history and future; under the vehicle split "
+                     f"{pick['vehicle']['share_0.5s'].max() * 100:.1f} % (every D: the Table 1 page).")
+    t2 = table2[table2.verdict != "not yet computed"]
+    if t2.empty:
+        lines.append("* **Table 2** (TMMOE without the coupling degree or the conflict indicators, 6 s, random split): "
+                     "not yet computed on three models (`make record-runs GROUP=b`).")
+    else:
+        for drop in profiles.DROPS:
+            r = t2[t2["drop"] == drop]
+            if r.empty:
+                continue
+            parts = [f"{v} in {_count(r, v)}" for v in ("supported", "contradicted", "not resolved")
+                     if (r.verdict == v).any()]
+            lines.append(f"* **Table 2, without the {DROP_LABEL[drop].lower()}** (6 s, random split, n = 3), "
+                         f"the paper's direction on each metric: {', '.join(parts)} metrics.")
+    return "\n".join(lines + [""] + provenance + [""])
+
+
 def make_record(table: int, results: dict[str, Path] | None = None, out_dir: str | Path | None = None,
                 store_root: str | Path | None = None, data_dir: str | Path | None = None, quiet: bool = False) -> int:
-    """``out_dir/table{table}.{csv,md}`` (and for Table 1 ``verdicts.csv``) from the record runs there are."""
+    """``out_dir/table{table}.{csv,md}`` and ``table{table}_verdicts.csv`` from the record runs there are; with
+    Table 1, ``summary.md`` too (the README's findings)."""
     results = results or {p: profiles.default_dir("results", profiles.get_profile(p)) for p in cells_of.PROFILES}
     out_dir = Path(out_dir) if out_dir else config.ROOT / OUT_DIR
     rec = Record(results, Path(store_root) if store_root else None)
@@ -481,6 +551,10 @@ def make_record(table: int, results: dict[str, Path] | None = None, out_dir: str
         md = table1_markdown(frame, verdicts, provenance_note(rec.read, versions.environment()), retrain_lines(rec),
                              overlap_markdown(pd.read_csv(near)) if near.is_file() else ())
         io.write_csv(out_dir / "table1_verdicts.csv", verdicts)
+        _, t2 = table2_frames(rec, data_dir and Path(data_dir))
+        io.write_text(out_dir / "summary.md", summary_markdown(
+            verdicts, t2, pd.read_csv(near) if near.is_file() else None,
+            provenance_note(rec.read, versions.environment())))
     else:
         frame, verdicts = table2_frames(rec, data_dir and Path(data_dir))
         md = table2_markdown(frame, verdicts, provenance_note(rec.read, versions.environment()), retrain_lines(rec))

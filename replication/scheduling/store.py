@@ -56,7 +56,13 @@ from replication.scheduling import record as record_cells
 from replication.scheduling.plan import RunFiles
 
 MAX_MODEL_BYTES = 1 << 20
-"""A run's ``.keras`` is stored when at most this size: the LSTM's is, TMMOE's (2.2 MB) is not."""
+"""A run's ``.keras`` is stored when at most this size: the LSTM's is, TMMOE's (2.2 MB) is not; but see
+:data:`SHIP_MODEL_BYTES`."""
+SHIP_MODEL_BYTES = 8 << 20
+"""The limit for the models that ship: those of the record's runs (:mod:`.record`, TMMOE's included), while the
+whole store stays under :data:`STORE_LIMIT_BYTES`."""
+STORE_LIMIT_BYTES = 400 * 10 ** 6
+"""What ``store/`` may hold in all before a record run's model is no longer kept (the run still is)."""
 SHARED_ARRAYS = ("lon_true.npy", "lat_true.npy")
 """Members of a predictions file that every run of a cell holds alike (the test set's truths, half its bytes)."""
 SHARED_DIR = "shared"
@@ -129,27 +135,45 @@ def samples_entry(result: dict, data_dir: str | Path, checked: str) -> dict:
     return {"file": name, "sha256": identity.samples_sha256(Path(data_dir) / name), "checked": checked}
 
 
-def put(result_path: str | Path, directory: str | Path, *, data_dir: str | Path) -> dict:
+def store_bytes(root: Path) -> int:
+    """Bytes of every file under ``root`` (the repository's ``store/``)."""
+    return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file())
+
+
+def model_limit(profile: str | None, directory: Path) -> int:
+    """The largest ``.keras`` that a run of ``profile`` keeps in ``directory``: :data:`SHIP_MODEL_BYTES` for a
+    record run while the store (``directory``'s parent) is under :data:`STORE_LIMIT_BYTES`, else
+    :data:`MAX_MODEL_BYTES`."""
+    if profile in record_cells.PROFILES and store_bytes(Path(directory).parent) < STORE_LIMIT_BYTES:
+        return SHIP_MODEL_BYTES
+    return MAX_MODEL_BYTES
+
+
+def put(result_path: str | Path, directory: str | Path, *, data_dir: str | Path, replace: bool = False) -> dict:
     """Store the finished run ``result_path`` in ``directory``; returns its ``.store.json`` record.
 
     The run is verified first (:func:`verify.verify_run`); a run stored already is
-    checked against the store and left as it is. ``data_dir``: the folder of the samples file the run
-    was made from (make stores a run in the recipe that trained it), whose digest the record keeps.
+    checked against the store and left as it is, unless ``replace`` (``tmmoe store put --replace``): then
+    this run takes its place (never silently: a different run under a stored name is refused without it).
+    ``data_dir``: the folder of the samples file the run was made from (make stores a run in the recipe
+    that trained it), whose digest the record keeps.
     """
     files = RunFiles.of(result_path)
     name, directory = files.result.stem, Path(directory)
     verify.verify_run(files.result)
     result_bytes = files.result.read_bytes()
-    if (directory / f"{name}.store.json").is_file():
+    if (directory / f"{name}.store.json").is_file() and not replace:
         record = read_record(directory, name)
         if record["members"][files.result.name] != _digest(result_bytes):
             raise InputError(f"a different run {name} is stored already", path=directory / f"{name}.json",
-                             hint=f"delete {directory}/{name}.* first if this run is meant to replace it")
+                             hint="store it with `tmmoe store put --replace` if this run is meant to replace it "
+                                  "(then regenerate the pages that read it)")
         return record
     members = {files.result.name: result_bytes}
+    limit = model_limit(json.loads(result_bytes)["run"].get("profile"), directory)
     for role in MEMBERS:
         path = getattr(files, role)
-        if path.is_file() and (role != "model" or path.stat().st_size <= MAX_MODEL_BYTES):
+        if path.is_file() and (role != "model" or path.stat().st_size <= limit):
             members[path.name] = path.read_bytes()
     packed, cuts = dict(members), []
     if files.predictions.name in packed:
@@ -373,6 +397,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data-dir", default=None,
                         help="the samples the runs were made from (put), are checked against (restore, attest); "
                              "default: the profile's (DATA_DIR if set)")
+    parser.add_argument("--replace", action="store_true",
+                        help="put: let this run take the place of a different stored run of its name")
 
 
 def command(args: argparse.Namespace) -> int:
@@ -384,7 +410,12 @@ def command(args: argparse.Namespace) -> int:
         paths = [Path(p) for p in args.runs] or [s.path(results_dir) for s in planned(profile)
                                                  if s.path(results_dir).is_file()]
         for p in paths:
-            record = put(p, directory, data_dir=data_dir)
+            previous = read_record(directory, p.stem) if (directory / f"{p.stem}.store.json").is_file() else None
+            record = put(p, directory, data_dir=data_dir, replace=args.replace)
+            if args.replace and previous is not None:
+                changed = sorted(m for m in set(previous["members"]) | set(record["members"])
+                                 if previous["members"].get(m) != record["members"].get(m))
+                print(f"store: {record['run']} replaced; files that changed: {', '.join(changed) or 'none'}")
             print(f"store: {record['run']} in {directory} ({record['archive']['bytes'] / 1e6:.2f} MB archive)")
         return 0
     if args.action == "restore":

@@ -1,0 +1,182 @@
+"""The record (docs/record.md): its cells, its make rules, its pages on fake runs, and the overlap."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from protocol_fixtures import make_data_dir, write_fake_data, write_fake_runs
+from replication import config, profiles
+from replication.errors import InputError
+from replication.experiments import dataset, record
+from replication.scheduling import identity, store
+from replication.scheduling import record as cells
+
+CLAIMS, CAUSAL = (profiles.get_profile(p) for p in cells.PROFILES)
+
+
+# --- the cells ----------------------------------------------------------------------------------
+def test_the_record_starts_from_the_claims_runs_and_grows_in_the_issue_order():
+    assert [g.key for g in cells.GROUPS] == ["claims", "a", "b", "c", "d", "e", "f"]
+    claims_runs = {(p, s.name) for p, s in cells.group("claims").runs()}
+    # the claims group is exactly the claims profiles' own model runs: the record reuses them as they are
+    from replication.scheduling import plan
+    assert claims_runs == {(p, s.name) for p in cells.PROFILES for s in plan.table1_runs(profiles.get_profile(p))}
+    b = cells.group("b").runs()
+    assert {s.name for _, s in b} == {f"tmmoe_6s_random_f{k}_no-{g}" for k in range(3) for g in ("coupling", "conflict")}
+    assert {(p, s.duration, s.split) for p, s in cells.group("e").runs()} == \
+        {(cells.CAUSAL, d, "random") for d in (3, 6, 9)}
+    assert {s.model for _, s in cells.group("f").runs()} == {"lstm-cv-lon"}
+    assert len(cells.CELLS) == 12 and len(set(cells.CELLS)) == 12
+    assert all(s.kind == "baselines" for _, s in cells.group("a").runs())
+    with pytest.raises(InputError, match="unknown record group"):
+        cells.group("z")
+
+
+def test_the_cell_list_is_no_part_of_a_runs_identity():
+    # a record run is a run of its profile: growing the cells changes no profile, so no stored run's identity
+    assert "record" not in json.dumps(CLAIMS.as_dict()) and CLAIMS.cell_ids == ((6, "random"), (6, "vehicle"),
+                                                                                (3, "random"), (9, "random"))
+    planned = {s.name for s in store.planned(CLAIMS)}
+    assert {s.name for s in cells.model_runs(cells.PAPER)} <= planned       # restored like the claims runs
+    assert not [s for s in store.planned(profiles.FAST) if s.drop and s.split == "random"]
+
+
+def test_the_make_rules_store_every_model_run_and_no_baselines_run():
+    frag = cells.make_fragment()
+    for prof, spec in cells.runs():
+        target = f"$(RECORD_RESULTS_{prof})/runs/{spec.name}.json:"
+        assert target in frag, target
+        recipe = frag.split(target, 1)[1].split("\n")[1]
+        assert f"--profile {prof}" in recipe and "--out $@" in recipe
+        assert ("RECORD_PUT" in recipe) == (spec.kind == "model")
+    for g in cells.GROUPS:
+        assert f"RECORD_RUNS_{g.key} :=" in frag
+
+
+@pytest.mark.e2e
+def test_make_record_runs_trains_the_group_it_is_given_and_nothing_else(tmp_path):
+    (tmp_path / ".done").touch()
+    r = subprocess.run(["make", "-n", "--no-print-directory", "record-runs", "GROUP=b", f"DATA_DIR={tmp_path}",
+                        f"STORE_ROOT={tmp_path / 'store'}"], cwd=config.ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "for p in claims claims-causal; do" in r.stdout and "store restore --profile $p" in r.stdout
+    assert "for g in b; do" in r.stdout and "record-group G=$g" in r.stdout
+    table = subprocess.run(["make", "-n", "--no-print-directory", "table1", f"DATA_DIR={tmp_path}"], cwd=config.ROOT,
+                           capture_output=True, text=True)
+    assert table.returncode == 0 and "record-table TABLE=1" in table.stdout and "tmmoe run " not in table.stdout
+    fast = subprocess.run(["make", "-n", "--no-print-directory", "table1", "PROFILE=fast", f"DATA_DIR={tmp_path}"],
+                          cwd=config.ROOT, capture_output=True, text=True)
+    assert fast.returncode == 0 and "record-table" not in fast.stdout and "tmmoe run " in fast.stdout
+
+
+# --- the pages on fake runs ----------------------------------------------------------------------
+def _fake_record(tmp_path, tmmoe_lon=(0.6, 0.7, 0.65), lstm_lon=1.0, ridge=0.8):
+    """Fake runs of every claims cell (folds 0-2) with the baselines, and Table 2's removals at 6 s."""
+    def model_value(spec):
+        lon = tmmoe_lon[spec.fold] if spec.model == "tmmoe" else lstm_lon
+        if spec.drop:
+            lon += 0.5
+        return (0.9 if spec.model == "tmmoe" else 0.8), lon, 0.2
+
+    def baseline_value(name, spec):
+        return 0.5 if name in ("majority", "logistic_regression") else (ridge if name == "ridge" else 2.0)
+
+    results = {p: tmp_path / p for p in cells.PROFILES}
+    write_fake_runs(results[cells.PAPER], dataclasses.replace(CLAIMS, table2_splits=("random",)), model_value,
+                    baseline_value)
+    write_fake_runs(results[cells.CAUSAL], CAUSAL, model_value, baseline_value)
+    return results
+
+
+def test_the_record_decides_only_cells_of_three_models_and_names_the_target_of_the_rest(tmp_path):
+    results = _fake_record(tmp_path)
+    rec = record.Record(results, tmp_path / "no-store")
+    frame, verdicts = record.table1_frames(rec)
+    lon = verdicts[(verdicts.kind == "paper's claim") & (verdicts.claim == "TMMOE beats LSTM")
+                   & (verdicts.cell == "6 s, random split") & (verdicts.task == "lon")].iloc[0]
+    assert lon.n == 3 and lon.verdict == "supported" and lon["diff"] == pytest.approx(-0.35, abs=1e-4)
+    # against the best baseline: ridge (0.8 m) is the best longitudinal baseline; TMMOE beats it, the LSTM does not
+    vs = verdicts[(verdicts.kind == "network vs best baseline") & (verdicts.cell == "6 s, random split")
+                  & (verdicts.task == "lon")]
+    assert set(vs.b.dropna()) == {"ridge"}
+    assert vs[vs.a == "tmmoe"].iloc[0].verdict == "network better"
+    assert vs[vs.a == "lstm"].iloc[0].verdict == "baseline better"
+    assert vs[vs.a == "lstm-cv-lon"].iloc[0].verdict == "not yet computed"
+    tm = frame[(frame.cell == "6 s, random split") & (frame.row == "tmmoe") & (frame.task == "lon")
+               & (frame.metric == "rmse")].iloc[0]
+    assert tm.n == 3 and tm["mean"] == pytest.approx(0.65, abs=1e-5) and tm.paper == 2.323
+    grown = frame[(frame.cell == "3 s, vehicle split") & (frame.row == "tmmoe")]
+    assert set(grown.n) == {0}
+    md = record.table1_markdown(frame, verdicts, ["Made from fakes."], record.retrain_lines(rec))
+    assert "SUMO surrogate of Freeway B" in md and "CitySim" in md
+    assert "0.6500 ± 0.0500 (n = 3) (2.323)" in md
+    assert "`make record-runs GROUP=c`: 3 s, vehicle split; 9 s, vehicle split" in md
+    assert "| 6 s, random split | TMMOE | Lon RMSE (m) | Ridge (last step) |" in md
+    # a missing fold: shown with its n, never decided
+    for path in (results[cells.PAPER] / "runs").glob("lstm_6s_random_f2.*"):
+        path.unlink()
+    rec = record.Record(results, tmp_path / "no-store")
+    _, verdicts = record.table1_frames(rec)
+    lon = verdicts[(verdicts.kind == "paper's claim") & (verdicts.claim == "TMMOE beats LSTM")
+                   & (verdicts.cell == "6 s, random split") & (verdicts.task == "lon")].iloc[0]
+    assert lon.n == 2 and lon.verdict == "not yet computed" and lon.train == "make record-runs"
+
+
+def test_table2_of_the_record_says_whether_a_removal_hurts(tmp_path):
+    results = _fake_record(tmp_path)
+    frame, verdicts = record.table2_frames(record.Record(results, tmp_path / "no-store"))
+    lon = verdicts[(verdicts["drop"] == "coupling") & (verdicts.task == "lon") & (verdicts.metric == "rmse")].iloc[0]
+    # the paper: removing the coupling degree raises the lon RMSE (2.4021 against 2.323); here by 0.5 m, every fold
+    assert lon.n == 3 and lon.verdict == "supported" and lon["diff"] == pytest.approx(0.5, abs=1e-4)
+    md = record.table2_markdown(frame, verdicts, ["Made from fakes."], [])
+    assert "| Coupling degree |" in md and "supported (3 of 3 models)" in md
+
+
+def test_a_restored_run_made_from_other_samples_than_the_baselines_is_refused(tmp_path):
+    results = _fake_record(tmp_path)
+    data = write_fake_data(tmp_path / "data", durations=(6,))
+    name = "tmmoe_6s_random_f0"
+    result = results[cells.PAPER] / "runs" / f"{name}.json"
+    root = tmp_path / "store"
+    (root / cells.PAPER).mkdir(parents=True)
+    entry = {"file": "samples_6s.npz", "sha256": "f" * 64, "checked": "by hand"}
+    (root / cells.PAPER / f"{name}.store.json").write_text(json.dumps(
+        {"members": {result.name: {"sha256": hashlib.sha256(result.read_bytes()).hexdigest()}}, "samples": entry}))
+    rec = record.Record(results, root)
+    with pytest.raises(InputError) as err:
+        record.table1_frames(rec, data)
+    assert f"run {name} was made from other data" in err.value.format() and "RETRAIN=1" in err.value.format()
+    entry["sha256"] = identity.samples_sha256(data / "samples_6s.npz")
+    (root / cells.PAPER / f"{name}.store.json").write_text(json.dumps(
+        {"members": {result.name: {"sha256": hashlib.sha256(result.read_bytes()).hexdigest()}}, "samples": entry}))
+    served = record.Record(results, root)
+    record.table1_frames(served, data)         # the same samples: served
+    spec = next(s for s in store.planned(CLAIMS) if s.name == name)
+    assert served.stored_samples(cells.PAPER, spec) == entry["sha256"]
+    # a run trained here (its result differs from the stored one) is not a restored run: no store record applies
+    result.write_text(result.read_text() + " ")
+    assert record.Record(results, root).stored_samples(cells.PAPER, spec) is None
+
+
+# --- the overlap ---------------------------------------------------------------------------------
+def test_overlap_is_the_share_of_test_windows_with_a_near_twin_in_training(tmp_path):
+    data = make_data_dir(tmp_path / "data", durations=(6,), n_vehicles=30, windows=8)
+    frame = record.overlap(data, durations=(6,))
+    assert set(frame[frame.split == "vehicle"]["share_0.5s"]) == {0.0}       # no test vehicle is in training
+    row = frame[(frame.split == "random") & (frame.fold == 0) & (frame.training == "fitting")].iloc[0]
+    samples, part = dataset.prepare(data, 6, CLAIMS, "random", 0)
+    keys, t = samples.keys(), samples.t_end
+    expected = {g: np.mean([np.any((keys[part.fit] == keys[i]) & (np.abs(t[part.fit] - t[i]) <= g + 1e-6))
+                            for i in part.test]) for g in record.OVERLAP_GAPS_S}
+    assert row["share_0.1s"] == pytest.approx(expected[0.1], abs=1e-6)
+    assert row["share_0.5s"] == pytest.approx(expected[0.5], abs=1e-6) and row["share_0.5s"] > 0
+    wider = frame[(frame.split == "random") & (frame.training == "fitting + validation")]
+    assert (wider["share_0.5s"].to_numpy() >= frame[(frame.split == "random") &
+                                                    (frame.training == "fitting")]["share_0.5s"].to_numpy()).all()
+    assert "| 6 s | random |" in "\n".join(record.overlap_markdown(frame))
