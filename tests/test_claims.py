@@ -404,3 +404,18 @@ def test_make_claims_stores_resumes_restores_and_refuses(tmp_path):
     assert str(archive) in errors[0] and "lstm_6s_vehicle_f1 is refused" in errors[0]
     assert "Traceback" not in r.stderr and not (c / "runs" / "lstm_6s_vehicle_f1.json").exists()
     assert "tmmoe run " not in r.stdout
+
+
+def test_the_numbers_docs_claims_md_quotes_are_the_stored_runs():
+    """docs/claims.md's window counts and store sizes are those of the stored run it names."""
+    text = " ".join((ROOT / "docs" / "claims.md").read_text().split())
+    directory, name = ROOT / "store" / "claims", "tmmoe_6s_random_f0"
+    result = json.loads((directory / f"{name}.json").read_text())
+    assert f"{result['data']['n_fit']:,} fitting and {result['data']['n_val']:,} validation windows at 6 s" in text
+    record = store.read_record(directory, name)
+    size = sum((directory / f"{name}{suffix}").stat().st_size for suffix in (".json", ".tar.xz", ".store.json"))
+    files = sum(m["bytes"] for m in record["members"].values())
+    shared = sum(c["bytes"] for cuts in record["spliced"].values() for c in cuts)
+    assert f"a TMMOE run at 6 s takes {size / 1e6:.2f} MB (of {files / 1e6:.1f} MB of files, its model not kept), " \
+           f"and the truths of a cell {shared / 1e6:.2f} MB once" in text
+    assert f"{profiles.CLAIMS.bootstrap:,} resamples" in text

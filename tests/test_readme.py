@@ -30,6 +30,20 @@ def test_the_readmes_fresh_clone_time_is_the_one_measured():
     assert quoted.group(1) == measured.group(1), "README.md: quote the time of docs/results/fresh_clone_table1.md"
 
 
+def test_the_readmes_prose_numbers_are_the_code_s():
+    """The README's prose numbers outside its generated blocks: each tied to the setting it quotes (the fresh-clone
+    time has its own test above; the findings are generated from the record)."""
+    from replication import profiles
+
+    text = " ".join(re.sub(r"<!-- generated from .*?<!-- end of [^>]*-->", "", (config.ROOT / "README.md").read_text(),
+                           flags=re.S).split())
+    fast = profiles.FAST
+    fit = fast.max_samples * (fast.folds - 1) // fast.folds
+    assert f"simulates {fast.sim_minutes} minutes of the real Freeway B road" in text
+    assert text.count(f"{fit:,} training windows") >= 2 and len(profiles.CLAIMS.fold_ids) == 3
+    assert "three models per cell" in text and "(three folds" in text
+
+
 def test_update_copies_the_results_and_rewrites_only_the_blocks(tmp_path):
     (tmp_path / "results" / "control").mkdir(parents=True)
     (tmp_path / "results" / "table1.md").write_text("# Table 1\n\n| a | b |\n|---|---|\n| 1 | 2 |\n")
