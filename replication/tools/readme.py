@@ -41,7 +41,8 @@ from replication.errors import InputError
 
 DOCUMENTS = (Path("README.md"), Path("docs") / "results.md", Path("docs") / "data.md",
              Path("docs") / "reproducibility.md", Path("docs") / "convergence.md", Path("docs") / "diagnosis.md",
-             Path("docs") / "extension.md", Path("docs") / "extension-results.md")
+             Path("docs") / "extension.md", Path("docs") / "extension-results.md", Path("docs") / "record.md",
+             Path("docs") / "claims.md")
 EXTENSION_PROFILES = tuple(name for name in profiles.PROFILES
                            if name.removesuffix(profiles.CAUSAL_SUFFIX) in (profiles.EXTENSION.name,
                                                                            profiles.EXTENSION_LON.name))
