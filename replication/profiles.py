@@ -93,6 +93,11 @@ class Profile:
         trailing_fits: the baselines runs add the trailing-fit kinematic baselines
             (``constant_velocity_fit``, ``constant_acceleration_fit``; docs/extension.md); left out
             of :meth:`as_dict` when off, as before the field existed.
+        loss_kwargs: a diagnosis variant of eq. 16 (``trainable_sigmas``, ``min_sigma2`` as
+            ``((task, value), ...)``, ``tasks``; :class:`replication.models.loss.UncertaintyLoss`); empty:
+            the paper's, and left out of :meth:`as_dict`, as before the field existed.
+        diagnosis: what a diagnosis profile tests (docs/diagnosis.md): its runs are never the paper's
+            TMMOE; empty for every other profile, and then left out of :meth:`as_dict`.
     """
 
     name: str
@@ -122,6 +127,8 @@ class Profile:
     inputs: str = "paper"
     cells: tuple[tuple[int, str], ...] | None = None
     trailing_fits: bool = False
+    loss_kwargs: tuple[tuple[str, object], ...] = ()
+    diagnosis: str = ""
 
     @property
     def cell_ids(self) -> tuple[tuple[int, str], ...]:
@@ -149,7 +156,21 @@ class Profile:
             d["cells"] = [list(c) for c in self.cells]
         if not self.trailing_fits:
             del d["trailing_fits"]
+        for field in ("loss_kwargs", "diagnosis"):    # left out at their default, as before they existed
+            if not d[field]:
+                del d[field]
+        if "loss_kwargs" in d:
+            d["loss_kwargs"] = self.loss_options()
         return d
+
+    def loss_options(self) -> dict:
+        """:attr:`loss_kwargs` as keyword arguments of the trainer (``min_sigma2`` a dict, ``tasks`` a list)."""
+        out = dict(self.loss_kwargs)
+        if "min_sigma2" in out:
+            out["min_sigma2"] = dict(out["min_sigma2"])
+        if "tasks" in out:
+            out["tasks"] = list(out["tasks"])
+        return out
 
 
 PAPER = Profile(
@@ -282,6 +303,40 @@ EXTENSION_SMOKE = dataclasses.replace(
     SMOKE, name="extension-smoke", models=("tmmoe-cv", "lstm-cv"), table2_splits=(), trailing_fits=True)
 """The extension's machinery at toy size, used by the tests (``smoke``'s data, models and partitions)."""
 
+DIAGNOSIS_BASE = dataclasses.replace(FAST, name="diagnosis", models=("tmmoe",), table2_splits=(),
+                                     cells=((6, "random"), (6, "vehicle")))
+"""``fast``'s windows, batch, schedule and partition (fold 0 first), TMMOE only, at 6 s on both splits: the
+diagnosis variants below pair, window by window and with the same initial seed, with the ``fast`` runs."""
+
+LSTM_SMALLEST_INTENT_SIGMA2 = 5e-3
+"""The LSTM's smallest intention ``sigma^2`` at its reported epoch over the claims runs (issue 47: 5e-3 to
+1.4e-2 on the random split, 1e-2 to 2.2e-2 on the vehicle split); the bound of ``diag-bounded-sigma``."""
+
+DIAGNOSES: dict[str, Profile] = {p.name: p for p in (
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-fixed-sigma", loss_kwargs=(("trainable_sigmas", False),),
+                        diagnosis="(a) eq. 16's sigmas fixed at 1: Lc + (Lr1 + Lr2) / 2, not trained"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-bounded-sigma",
+                        loss_kwargs=(("min_sigma2", (("intent", LSTM_SMALLEST_INTENT_SIGMA2),)),),
+                        diagnosis="(b) eq. 16 with the intention sigma^2 bounded below at 5e-3 (the LSTM's "
+                                  "smallest at its reported epoch)"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-literal-eq16", log_sigma_scale=1.0,
+                        diagnosis="(c) the literal eq. 16: log sigma trained itself, at Adam's rate "
+                                  "(log_sigma_scale 1; docs/deviations.md)"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-regression-only", loss_kwargs=(("tasks", ("lon", "lat")),),
+                        diagnosis="(d) TMMOE on the two regression tasks only (eq. 16 without the intention)"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-one-expert", tmmoe_kwargs=(("num_experts", 1),),
+                        diagnosis="(e) TMMOE with one expert"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-no-tcn", tmmoe_kwargs=(("shared_layer", "none"),),
+                        diagnosis="(f) TMMOE without the TCN: the experts and gates on the raw window"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-longer", epochs=3 * FAST.epochs,
+                        lr_decay=round(FAST.lr_decay ** (1 / 3), 6), lr_decay_after=3 * FAST.lr_decay_after,
+                        patience=3 * FAST.patience,
+                        diagnosis="(g) TMMOE trained longer: fast's schedule stretched three times in time "
+                                  "(at most 120 epochs, patience 12)"),
+)}
+"""The diagnosis of TMMOE's longitudinal error (issue 47, docs/diagnosis.md): each a variant selected by name,
+labelled as a diagnosis and never as the paper's TMMOE, paired with the ``fast`` LSTM of the same fold."""
+
 PAPER_RUNS_OF = {EXTENSION.name: FAST.name, EXTENSION_LON.name: FAST.name, EXTENSION_SMOKE.name: SMOKE.name}
 """An extension profile -> the profile whose runs of the paper's models its comparisons pair with
 (same protocol, same test windows); the causal twins pair with the causal twins."""
@@ -298,7 +353,8 @@ def causal(profile: Profile) -> Profile:
 
 
 PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAPER, CLAIMS, CLAIMS_SMOKE,
-                                                        EXTENSION, EXTENSION_LON, EXTENSION_SMOKE)
+                                                        EXTENSION, EXTENSION_LON, EXTENSION_SMOKE,
+                                                        *DIAGNOSES.values())
                                  for p in (base, causal(base))}
 PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
     causal(CLAIMS), cells=((6, "vehicle"),))  # the causal claims cell: D = 6 s, vehicle split

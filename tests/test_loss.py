@@ -123,3 +123,72 @@ def test_loss_layer_config_round_trip():
     assert revived.get_config() == layer.get_config()
     assert revived.log_sigma_scale == 8.0
     assert float(revived.sigmas()["lat"]) == pytest.approx(np.exp(0.25))
+
+
+# --- the diagnosis variants (docs/diagnosis.md; never the paper's TMMOE) --------------------------
+def test_fixed_sigmas_give_lc_plus_half_the_regression_losses_and_never_move():
+    y_true, y_pred = random_batch(label="fixed")
+    _, l_c, l_r1, l_r2 = numpy_eq16(y_true, y_pred, {t: 0.0 for t in TASKS})
+    layer = UncertaintyLoss(log_sigma_scale=100.0, trainable_sigmas=False)
+    assert layer.trainable_weights == [] and len(layer.non_trainable_weights) == 3
+    got = float(layer(y_true, y_pred)["loss"])
+    assert got == pytest.approx(l_c + (l_r1 + l_r2) / 2, rel=1e-5)       # eq. 16 at sigma = 1, known answer
+    # a step of Adam on the loss leaves them at 1
+    opt = keras.optimizers.Adam(1e-2)
+    with tf.GradientTape() as tape:
+        loss = layer(y_true, y_pred)["loss"]
+    assert tape.gradient(loss, layer.trainable_weights) == []
+    opt.build(layer.trainable_weights)
+    assert all(float(s) == 1.0 for s in layer.sigmas().values())
+
+
+def test_a_bounded_sigma2_weights_its_task_by_at_most_one_over_the_bound():
+    y_true, y_pred = random_batch(label="bounded")
+    bound = 5e-3
+    layer = UncertaintyLoss(initial_log_sigma=-5.0, min_sigma2={"intent": bound})   # log sigma -5: sigma^2 4.5e-5
+    log_sigma = {"intent": 0.5 * np.log(bound), "lon": -5.0, "lat": -5.0}
+    want, *_ = numpy_eq16(y_true, y_pred, log_sigma)
+    assert float(layer(y_true, y_pred)["loss"]) == pytest.approx(want, rel=1e-5)     # known answer
+    assert float(layer.sigmas()["intent"]) ** 2 == pytest.approx(bound, rel=1e-5)
+    # above the bound the layer is eq. 16 itself
+    free = UncertaintyLoss(initial_log_sigma=0.3, min_sigma2={"intent": bound})
+    want, *_ = numpy_eq16(y_true, y_pred, {t: 0.3 for t in TASKS})
+    assert float(free(y_true, y_pred)["loss"]) == pytest.approx(want, rel=1e-5)
+
+
+def test_the_regression_tasks_only_leave_the_intention_out_of_eq16():
+    y_true, y_pred = random_batch(label="regression")
+    layer = UncertaintyLoss(tasks=("lon", "lat"))
+    _, l_c, l_r1, l_r2 = numpy_eq16(y_true, y_pred, {t: 0.0 for t in TASKS})
+    out = layer(y_true, y_pred)
+    assert float(out["loss"]) == pytest.approx((l_r1 + l_r2) / 2, rel=1e-5)
+    assert float(out["intent_loss"]) == pytest.approx(l_c, rel=1e-5)        # still reported
+    assert [w.name for w in layer.trainable_weights] == ["log_sigma_lon", "log_sigma_lat"]
+
+
+def test_the_default_layer_sums_eq16_in_the_order_it_always_did():
+    """The paper's loss, bit for bit as before the variants existed (the stored runs' numbers depend on it)."""
+    from keras import ops
+
+    y_true, y_pred = random_batch(label="order")
+    layer = UncertaintyLoss(initial_log_sigma=0.37, log_sigma_scale=100.0)
+    l_c = float(layer(y_true, y_pred)["intent_loss"])
+    l_r1, l_r2 = (float(layer(y_true, y_pred)[f"{t}_loss"]) for t in ("lon", "lat"))
+    s = {t: layer.log_sigma[t] for t in TASKS}
+    old = (ops.exp(-2.0 * s["intent"]) * l_c + 0.5 * ops.exp(-2.0 * s["lon"]) * l_r1
+           + 0.5 * ops.exp(-2.0 * s["lat"]) * l_r2 + s["intent"] + s["lon"] + s["lat"])
+    assert float(layer(y_true, y_pred)["loss"]) == float(old)
+
+
+@pytest.mark.parametrize("bad", [{"tasks": ()}, {"tasks": ("speed",)}, {"min_sigma2": {"intent": 0.0}},
+                                 {"min_sigma2": {"yaw": 1e-3}}])
+def test_a_variant_naming_no_task_or_a_bad_bound_is_refused(bad):
+    with pytest.raises(ValueError, match="tasks and min_sigma2"):
+        UncertaintyLoss(**bad)
+
+
+def test_the_variant_layers_round_trip_through_their_config():
+    layer = UncertaintyLoss(log_sigma_scale=10.0, trainable_sigmas=False, min_sigma2={"intent": 5e-3},
+                            tasks=("lon", "lat"))
+    again = UncertaintyLoss.from_config(layer.get_config())
+    assert (again.trainable_sigmas, again.min_sigma2, again.tasks) == (False, {"intent": 5e-3}, ("lon", "lat"))

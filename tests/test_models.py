@@ -255,3 +255,28 @@ def test_docstring_examples_run():
     for module in (experts, mixing, tmmoe, lstm, loss):
         result = doctest.testmod(module, extraglobs={"keras": keras}, optionflags=doctest.ELLIPSIS)
         assert result.attempted > 0 and result.failed == 0, (module.__name__, result)
+
+
+@pytest.mark.parametrize("name", sorted(__import__("replication.profiles", fromlist=["DIAGNOSES"]).DIAGNOSES))
+def test_every_diagnosis_variant_builds_and_trains_a_step_at_toy_size(name, tmp_path):
+    """Each diagnosis profile's network and trainer (docs/diagnosis.md), at toy widths, one step of fit."""
+    import dataclasses
+
+    from replication import profiles
+    from replication.experiments import run
+
+    prof = profiles.DIAGNOSES[name]
+    toy = dict(prof.tmmoe_kwargs)
+    toy.update(expert_units=4, tcn_filters=4, tower_units=4, num_experts=toy.get("num_experts", 2))
+    prof = dataclasses.replace(prof, tmmoe_kwargs=tuple(toy.items()))
+    x = np.random.default_rng(0).normal(size=(8, 30, 5)).astype("float32")
+    y = {"intent": np.arange(8) % 3, "lon": np.ones((8, 30), "float32"), "lat": np.zeros((8, 30), "float32")}
+    net, trainer = run.build(prof, "tmmoe", x[:1])
+    assert net.num_experts == toy["num_experts"] and net.shared_layer == dict(prof.tmmoe_kwargs).get("shared_layer", "tcn")
+    assert ("shared_tcn" in [layer.name for layer in net.layers]) == (net.shared_layer == "tcn")
+    assert trainer.log_sigma_scale == prof.log_sigma_scale
+    assert trainer.uncertainty.trainable_sigmas == dict(prof.loss_kwargs).get("trainable_sigmas", True)
+    trainer.fit(x, y, epochs=1, batch_size=8, verbose=0)
+    out = net(x)
+    assert {k: tuple(v.shape) for k, v in out.items()} == {"intent": (8, 3), "lon": (8, 30), "lat": (8, 30)}
+    assert prof.diagnosis and "paper" not in profiles.DIAGNOSES[name].name

@@ -163,7 +163,7 @@ def build(profile: Profile, model: str, example: np.ndarray):
     else:
         net = models.build_lstm(input_shape, **dict(profile.lstm_kwargs))
     trainer = models.make_trainer(net, learning_rate=profile.learning_rate,
-                                  log_sigma_scale=profile.log_sigma_scale)
+                                  log_sigma_scale=profile.log_sigma_scale, **profile.loss_options())
     trainer(example)  # build it: BackupAndRestore restores into built models only
     # Adam's slots created here, eagerly, not while the first train step is traced
     # (same zeros, same values; saves seconds of tracing per run)

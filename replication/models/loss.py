@@ -20,9 +20,17 @@ layer therefore trains ``theta = s / log_sigma_scale`` (``log_sigma_scale``
 1: ``s`` itself, the literal reading): ``s`` then moves about
 ``log_sigma_scale`` times the learning rate per update, while eq. 16, its
 gradient direction and its stationary point are unchanged (docs/deviations.md).
+
+Diagnosis variants (docs/diagnosis.md; never the paper's TMMOE, each selected by name in a diagnosis
+profile): ``trainable_sigmas=False`` keeps every sigma at its start (sigma = 1: eq. 16 reduces to
+``Lc + (Lr1 + Lr2) / 2``); ``min_sigma2`` bounds a task's ``sigma^2`` below (``log sigma`` is
+``max(s, log(min) / 2)``), so that eq. 16 weights it by at most ``1 / min``; ``tasks`` leaves the other
+tasks out of eq. 16 (their terms and their ``log sigma``), e.g. the two regression tasks only.
 """
 
 from __future__ import annotations
+
+import math
 
 import keras
 from keras import ops
@@ -65,6 +73,9 @@ class UncertaintyLoss(keras.layers.Layer):
         log_sigma_scale: the trained variable of each task is
             ``log sigma / log_sigma_scale`` (module docstring); 1 trains
             ``log sigma`` itself. Must be positive.
+        trainable_sigmas: ``False`` keeps every sigma at its start (a diagnosis variant).
+        min_sigma2: task -> the smallest ``sigma^2`` (a diagnosis variant); ``None``: unbounded.
+        tasks: the tasks of eq. 16 (a diagnosis variant: ``("lon", "lat")``); default all three.
         **kwargs: standard layer arguments.
 
     Example:
@@ -75,18 +86,26 @@ class UncertaintyLoss(keras.layers.Layer):
     1.5986
     """
 
-    def __init__(self, initial_log_sigma: float = 0.0, log_sigma_scale: float = 1.0, **kwargs):
+    def __init__(self, initial_log_sigma: float = 0.0, log_sigma_scale: float = 1.0, trainable_sigmas: bool = True,
+                 min_sigma2: dict | None = None, tasks=TASKS, **kwargs):
         super().__init__(**kwargs)
         if not log_sigma_scale > 0:
             raise ValueError(f"log_sigma_scale must be positive, got {log_sigma_scale}")
+        unknown = sorted(set(min_sigma2 or {}) - set(TASKS)) + sorted(set(tasks) - set(TASKS))
+        if unknown or not tasks or any(not float(v) > 0 for v in (min_sigma2 or {}).values()):
+            raise ValueError(f"tasks and min_sigma2 name tasks of {TASKS} (min_sigma2 positive), got "
+                             f"tasks={list(tasks)}, min_sigma2={min_sigma2}")
         self.initial_log_sigma = float(initial_log_sigma)
         self.log_sigma_scale = float(log_sigma_scale)
+        self.trainable_sigmas = bool(trainable_sigmas)
+        self.min_sigma2 = {t: float(v) for t, v in (min_sigma2 or {}).items()}
+        self.tasks = tuple(t for t in TASKS if t in tasks)
         # the trained variables are theta = log sigma / log_sigma_scale
         self.theta = {
             task: self.add_weight(
                 name=f"log_sigma_{task}", shape=(),
                 initializer=keras.initializers.Constant(self.initial_log_sigma / self.log_sigma_scale),
-                trainable=True,
+                trainable=self.trainable_sigmas and task in self.tasks,
             )
             for task in TASKS
         }
@@ -94,22 +113,27 @@ class UncertaintyLoss(keras.layers.Layer):
 
     @property
     def log_sigma(self) -> dict:
-        """dict task -> ``log sigma`` (scalar tensor), ``log_sigma_scale * theta``."""
-        return {task: self.log_sigma_scale * theta for task, theta in self.theta.items()}
+        """dict task -> ``log sigma`` (scalar tensor), ``log_sigma_scale * theta`` (at least ``log(min) / 2``
+        for a task of ``min_sigma2``)."""
+        out = {task: self.log_sigma_scale * theta for task, theta in self.theta.items()}
+        for task, low in self.min_sigma2.items():
+            out[task] = ops.maximum(out[task], 0.5 * math.log(low))
+        return out
 
     def call(self, y_true, y_pred):
-        l_c = cross_entropy(y_true["intent"], y_pred["intent"])   # eq. 10
-        l_r1 = mean_squared_error(y_true["lon"], y_pred["lon"])   # eq. 11
-        l_r2 = mean_squared_error(y_true["lat"], y_pred["lat"])   # eq. 11
+        losses = {"intent": cross_entropy(y_true["intent"], y_pred["intent"]),   # eq. 10: Lc
+                  "lon": mean_squared_error(y_true["lon"], y_pred["lon"]),        # eq. 11: Lr1
+                  "lat": mean_squared_error(y_true["lat"], y_pred["lat"])}        # eq. 11: Lr2
         log_sigma = self.log_sigma
-        s_c, s_r1, s_r2 = (log_sigma[t] for t in TASKS)
-        total = (
-            ops.exp(-2.0 * s_c) * l_c             # Lc / sigma_c^2
-            + 0.5 * ops.exp(-2.0 * s_r1) * l_r1   # Lr1 / (2 sigma_r1^2)
-            + 0.5 * ops.exp(-2.0 * s_r2) * l_r2   # Lr2 / (2 sigma_r2^2)
-            + s_c + s_r1 + s_r2                   # log sigma_c + log sigma_r1 + log sigma_r2
-        )
-        return {"loss": total, "intent_loss": l_c, "lon_loss": l_r1, "lat_loss": l_r2}
+        # Lc / sigma_c^2, Lr1 / (2 sigma_r1^2), Lr2 / (2 sigma_r2^2), then log sigma_c + log sigma_r1 + log sigma_r2,
+        # summed in this order (eq. 16)
+        terms = [ops.exp(-2.0 * log_sigma[t]) * losses[t] if t == "intent" else
+                 0.5 * ops.exp(-2.0 * log_sigma[t]) * losses[t] for t in self.tasks]
+        terms += [log_sigma[t] for t in self.tasks]
+        total = terms[0]
+        for term in terms[1:]:
+            total = total + term
+        return {"loss": total, "intent_loss": losses["intent"], "lon_loss": losses["lon"], "lat_loss": losses["lat"]}
 
     def sigmas(self) -> dict:
         """dict task -> current sigma (scalar tensor), ``exp(log sigma)``."""
@@ -119,4 +143,7 @@ class UncertaintyLoss(keras.layers.Layer):
         config = super().get_config()
         config["initial_log_sigma"] = self.initial_log_sigma
         config["log_sigma_scale"] = self.log_sigma_scale
+        config["trainable_sigmas"] = self.trainable_sigmas
+        config["min_sigma2"] = dict(self.min_sigma2)
+        config["tasks"] = list(self.tasks)
         return config

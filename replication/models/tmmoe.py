@@ -23,6 +23,10 @@ from replication.models.inputs import check_input_shape
 from replication.models.mixing import ExpertMixture
 
 
+SHARED_LAYERS = ("tcn", "none")
+"""The shared layer: the paper's TCN, or none (the diagnosis variant that reads the raw window)."""
+
+
 def tcn_receptive_field(dilations, kernel_size: int = 2, nb_stacks: int = 1) -> int:
     """keras-tcn's receptive field: ``1 + 2 (k - 1) nb_stacks sum(dilations)``.
 
@@ -75,6 +79,8 @@ class TMMOE(keras.Model):
             ("{2^1, ..., 2^n}, which depends on the input time series length").
         tower_units: units of each task tower ("The FCN layer for each task
             consists of 64 units ... ReLU").
+        shared_layer: ``"tcn"`` (the paper's); ``"none"``: the experts and gates read the raw window (a
+            diagnosis variant, docs/diagnosis.md; never the paper's TMMOE).
         **kwargs: ``name``, ``trainable``.
 
     Example:
@@ -84,8 +90,10 @@ class TMMOE(keras.Model):
     """
 
     def __init__(self, timesteps, features, num_experts=12, expert_units=64, tcn_filters=64,
-                 tcn_kernel_size=2, tcn_stacks=1, dilations=None, tower_units=64, **kwargs):
+                 tcn_kernel_size=2, tcn_stacks=1, dilations=None, tower_units=64, shared_layer="tcn", **kwargs):
         timesteps, features = check_input_shape((timesteps, features))
+        if shared_layer not in SHARED_LAYERS:
+            raise ValueError(f"shared_layer must be one of {SHARED_LAYERS}, got {shared_layer!r}")
         if dilations is None:
             dilations = tcn_dilations(timesteps, tcn_kernel_size, tcn_stacks)
         dilations = [int(d) for d in dilations]
@@ -93,10 +101,13 @@ class TMMOE(keras.Model):
         # === graph ===
         window = keras.Input(shape=(timesteps, features), name="window")
         # The Shared Layer: causal dilated TCN with batch norm, full sequence out.
-        shared = TCN(
-            nb_filters=tcn_filters, kernel_size=tcn_kernel_size, nb_stacks=tcn_stacks,
-            dilations=dilations, use_batch_norm=True, return_sequences=True, name="shared_tcn",
-        )(window)  # Shape: (batch, T, tcn_filters)
+        if shared_layer == "tcn":
+            shared = TCN(
+                nb_filters=tcn_filters, kernel_size=tcn_kernel_size, nb_stacks=tcn_stacks,
+                dilations=dilations, use_batch_norm=True, return_sequences=True, name="shared_tcn",
+            )(window)  # Shape: (batch, T, tcn_filters)
+        else:   # a diagnosis variant: the experts and gates on the raw window
+            shared = window  # Shape: (batch, T, features)
         # The Expert Layer: f_i(x_t), i = 1..n, and the gates g^k(x_t), eqs. 4-9.
         experts = expert_block(shared, num_experts, expert_units)  # Shape: (batch, n, units)
         gates = gate_block(shared, TASKS, num_experts)            # task -> (batch, n)
@@ -117,6 +128,7 @@ class TMMOE(keras.Model):
         self.tcn_stacks = tcn_stacks
         self.dilations = dilations
         self.tower_units = tower_units
+        self.shared_layer = shared_layer
 
     def get_config(self):
         return {
@@ -131,6 +143,7 @@ class TMMOE(keras.Model):
             "tcn_stacks": self.tcn_stacks,
             "dilations": list(self.dilations),
             "tower_units": self.tower_units,
+            "shared_layer": self.shared_layer,
         }
 
     @classmethod
@@ -152,7 +165,7 @@ class TMMOE(keras.Model):
 
 def build_tmmoe(input_shape, num_experts: int = 12, expert_units: int = 64, tcn_filters: int = 64,
                 tcn_kernel_size: int = 2, tcn_stacks: int = 1, dilations=None, tower_units: int = 64,
-                name: str = "tmmoe") -> TMMOE:
+                shared_layer: str = "tcn", name: str = "tmmoe") -> TMMOE:
     """Build the TMMOE predictive model with the paper's hyper-parameters.
 
     Args:
@@ -163,6 +176,7 @@ def build_tmmoe(input_shape, num_experts: int = 12, expert_units: int = 64, tcn_
         tcn_stacks: 1 ("one stack of residual blocks").
         dilations: ``None``: ``tcn_dilations(timesteps)`` ("{2^1, ..., 2^n}").
         tower_units: 64 ("The FCN layer for each task consists of 64 units").
+        shared_layer: ``"tcn"`` (the paper's) or ``"none"`` (a diagnosis variant without the TCN).
         name: model name.
 
     Returns:
@@ -172,4 +186,4 @@ def build_tmmoe(input_shape, num_experts: int = 12, expert_units: int = 64, tcn_
     timesteps, features = check_input_shape(input_shape)
     return TMMOE(timesteps, features, num_experts=num_experts, expert_units=expert_units,
                  tcn_filters=tcn_filters, tcn_kernel_size=tcn_kernel_size, tcn_stacks=tcn_stacks,
-                 dilations=dilations, tower_units=tower_units, name=name)
+                 dilations=dilations, tower_units=tower_units, shared_layer=shared_layer, name=name)

@@ -43,6 +43,8 @@ class UncertaintyTrainer(keras.Model):
         initial_log_sigma: initial ``log sigma`` of the three tasks.
         log_sigma_scale: see :class:`~replication.models.loss.UncertaintyLoss`
             (1: Adam trains ``log sigma`` itself).
+        trainable_sigmas, min_sigma2, tasks: the diagnosis variants of eq. 16
+            (:class:`~replication.models.loss.UncertaintyLoss`; defaults: the paper's).
         **kwargs: ``name``, ``trainable``.
 
     Targets for ``fit``/``evaluate`` are a dict ``{"intent": (N,) int labels,
@@ -53,13 +55,18 @@ class UncertaintyTrainer(keras.Model):
     >>> history = trainer.fit(X, {"intent": yi, "lon": ylon, "lat": ylat}, epochs=1)  # doctest: +SKIP
     """
 
-    def __init__(self, predictor, initial_log_sigma: float = 0.0, log_sigma_scale: float = 1.0, **kwargs):
+    def __init__(self, predictor, initial_log_sigma: float = 0.0, log_sigma_scale: float = 1.0,
+                 trainable_sigmas: bool = True, min_sigma2: dict | None = None, tasks=TASKS, **kwargs):
         kwargs.setdefault("name", f"{predictor.name}_trainer")
         super().__init__(**kwargs)
         self.predictor = predictor
         self.initial_log_sigma = float(initial_log_sigma)
         self.log_sigma_scale = float(log_sigma_scale)
-        self.uncertainty = UncertaintyLoss(self.initial_log_sigma, self.log_sigma_scale, name="uncertainty_loss")
+        self.trainable_sigmas = bool(trainable_sigmas)
+        self.min_sigma2 = dict(min_sigma2 or {})
+        self.tasks = tuple(tasks)
+        self.uncertainty = UncertaintyLoss(self.initial_log_sigma, self.log_sigma_scale, self.trainable_sigmas,
+                                           self.min_sigma2, self.tasks, name="uncertainty_loss")
         self.trackers = {key: keras.metrics.Mean(name=key) for key in LOSS_KEYS + SIGMA_KEYS}
         self.accuracy_tracker = keras.metrics.SparseCategoricalAccuracy(name="intent_accuracy")
 
@@ -105,6 +112,9 @@ class UncertaintyTrainer(keras.Model):
             "predictor": keras.saving.serialize_keras_object(self.predictor),
             "initial_log_sigma": self.initial_log_sigma,
             "log_sigma_scale": self.log_sigma_scale,
+            "trainable_sigmas": self.trainable_sigmas,
+            "min_sigma2": dict(self.min_sigma2),
+            "tasks": list(self.tasks),
         }
 
     @classmethod
@@ -115,7 +125,7 @@ class UncertaintyTrainer(keras.Model):
 
 
 def make_trainer(model, learning_rate: float = 1e-3, initial_log_sigma: float = 0.0,
-                 log_sigma_scale: float = 1.0) -> UncertaintyTrainer:
+                 log_sigma_scale: float = 1.0, **loss_kwargs) -> UncertaintyTrainer:
     """Wrap ``model`` in a compiled :class:`UncertaintyTrainer` (Adam, eq. 16).
 
     Args:
@@ -125,10 +135,13 @@ def make_trainer(model, learning_rate: float = 1e-3, initial_log_sigma: float = 
         initial_log_sigma: initial ``log sigma`` of the three tasks (0: sigma = 1).
         log_sigma_scale: ``log sigma`` is trained as ``log_sigma_scale * theta``
             (:class:`~replication.models.loss.UncertaintyLoss`; 1: the literal reading).
+        **loss_kwargs: ``trainable_sigmas``, ``min_sigma2``, ``tasks``: a diagnosis variant of eq. 16
+            (:class:`UncertaintyTrainer`).
 
     Returns:
         The compiled trainer; ``trainer.fit(X, {"intent", "lon", "lat"})``.
     """
-    trainer = UncertaintyTrainer(model, initial_log_sigma=initial_log_sigma, log_sigma_scale=log_sigma_scale)
+    trainer = UncertaintyTrainer(model, initial_log_sigma=initial_log_sigma, log_sigma_scale=log_sigma_scale,
+                                 **loss_kwargs)
     trainer.compile(optimizer=keras.optimizers.Adam(learning_rate=learning_rate))
     return trainer
