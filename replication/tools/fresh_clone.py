@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
+import re
 import subprocess
 import threading
 import time
@@ -66,15 +67,19 @@ def measure(target: str, clone_dir: Path, log_path: Path) -> dict:
         rc = subprocess.run(["make", target], cwd=clone_dir, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
     wall = time.perf_counter() - start
     done.set()
+    noise = sum(1 for line in log_path.read_text(errors="replace").splitlines() if TF_NOISE.search(line))
     return {"commit": commit, "dirty": dirty, "target": target, "wall_s": round(wall, 1), "exit": rc,
+            "tf_noise": noise,
             "cores": os.cpu_count(), "load_mean": round(sum(loads) / len(loads), 2) if loads else None,
             "load_max": round(max(loads), 2) if loads else None,
             "date": datetime.date.today().isoformat(), "log": str(log_path)}
 
 
-COMPARED: tuple[str, ...] = ("table1.csv", "table1_claims.csv", "horizons.csv", "anticipation.csv",
-                              "anticipation_curve.csv", "table1.md", "horizons.md", "anticipation.md")
-"""The run tables ``make table1`` writes and the README quotes."""
+COMPARED: tuple[str, ...] = tuple(f"record/{name}" for name in (
+    "table1.csv", "table1_verdicts.csv", "overlap.csv", "table1.md", "summary.md"))
+"""The run tables ``make table1`` writes and the README quotes: the record's (docs/record.md)."""
+TF_NOISE = re.compile(r"^[EWI]\d{4} |cuInit|NodeDef mentions attribute|oneDNN custom operations")
+"""A line of TensorFlow's C++ start-up log (benign, but it reads as an error to a newcomer)."""
 
 
 def compare(clone_results: Path, results: Path) -> list[dict]:
@@ -136,6 +141,8 @@ def render(m: dict) -> str:
         "| target | wall time | result | cores | load average during the run |",
         "|---|---|---|---|---|",
         f"| `make {m['target']}` | {m['wall_s']:,.0f} s ({m['wall_s'] / 60:.1f} min) | {status} | {m['cores']} | {load} |",
+        "",
+        f"Lines of TensorFlow's start-up log in its output: {m.get('tf_noise', 'not counted')}.",
         "",
     ])
 
