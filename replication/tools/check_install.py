@@ -9,6 +9,7 @@ with a clear message otherwise:
 
 from __future__ import annotations
 
+import os
 import sys
 from importlib import metadata
 
@@ -45,6 +46,10 @@ def main() -> int:
               f"(each installs the same `tensorflow` module over the other). Fix: {fix}, "
               "or remove .venv and rerun `make install`.", file=sys.stderr)
         return 1
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    from replication.cli import import_tensorflow_quietly
+
+    import_tensorflow_quietly()     # TensorFlow's C++ start-up lines kept off the install's output
     import keras
     import tcn  # noqa: F401  (keras-tcn)
     import tensorflow as tf
