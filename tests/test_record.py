@@ -128,6 +128,19 @@ def test_the_record_decides_only_cells_of_three_models_and_names_the_target_of_t
     assert lon.n == 2 and lon.verdict == "not yet computed" and lon.train == "make record-runs"
 
 
+def test_the_per_horizon_errors_are_each_folds_rmse_at_that_step(tmp_path):
+    results = _fake_record(tmp_path)                  # a fake prediction is the truth plus a constant
+    frame = record.horizon_frame(record.Record(results, tmp_path / "no-store"))
+    tm = frame[(frame.cell == "6 s, random split") & (frame.row == "tmmoe") & (frame.task == "lon")]
+    assert list(tm.horizon_s) == list(record.HORIZONS_S) and set(tm.n) == {3}
+    assert tm["mean"].to_numpy() == pytest.approx([0.65] * 3, abs=1e-5)
+    ridge = frame[(frame.cell == "6 s, random split") & (frame.row == "ridge") & (frame.task == "lon")]
+    assert ridge["mean"].to_numpy() == pytest.approx([0.8] * 3, abs=1e-5)
+    lines = "\n".join(record.horizon_markdown(frame))
+    assert "| 6 s, random split | TMMOE | Lon | 0.6500 ± 0.0500 (n = 3) |" in lines
+    assert "3 s, vehicle split |" not in lines                           # no network done there
+
+
 def test_table2_of_the_record_says_whether_a_removal_hurts(tmp_path):
     results = _fake_record(tmp_path)
     frame, verdicts = record.table2_frames(record.Record(results, tmp_path / "no-store"))

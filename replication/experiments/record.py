@@ -268,6 +268,52 @@ def table2_frames(rec: Record, data_dir: Path | None = None) -> tuple[pd.DataFra
     return pd.DataFrame(rows), pd.DataFrame(verdicts)
 
 
+HORIZONS_S = (1.0, 2.0, 3.0)
+"""The horizons of the record's per-horizon RMSE (s ahead of the window's last step)."""
+
+
+def horizon_frame(rec: Record) -> pd.DataFrame:
+    """RMSE at :data:`HORIZONS_S` of every network and of ridge, per cell: mean ± sd over the folds done."""
+    rows = []
+    for prof, d, split in cells_of.CELLS:
+        key = cell_label(prof, d, split)
+        base = rec.baselines(prof, d, split)
+        sources = [(m, rec.model(prof, d, split, m), None) for m in NETWORKS] + [("ridge", base, "ridge")]
+        for name, specs, baseline in sources:
+            for task in ("lon", "lat"):
+                for h in HORIZONS_S:
+                    step = int(round(h * config.STEP_HZ)) - 1
+                    values = []
+                    for spec in specs:
+                        a = rec.preds[prof].arrays(spec)
+                        pred = a[f"{task}_pred"] if baseline is None else a[f"{baseline}_{task}"]
+                        values.append(float(np.sqrt(np.mean((pred[:, step] - a[f"{task}_true"][:, step]) ** 2))))
+                    rows.append({"cell": key, "row": name, "task": task, "horizon_s": h, **_summary(values)})
+    return pd.DataFrame(rows)
+
+
+def horizon_markdown(frame: pd.DataFrame) -> list[str]:
+    """The cells with a network done: RMSE at 1, 2 and 3 s of each network and of ridge (m)."""
+    lines = ["## Errors at 1, 2 and 3 s ahead", "",
+             "RMSE (m) of the position 1, 2 and 3 s after the window's last step, mean ± sd over the folds "
+             "(n); ridge regression on the last step beside the networks.", "",
+             "| Cell | Model | Task | " + " | ".join(f"{h:g} s" for h in HORIZONS_S) + " |",
+             "|---|---|---|" + "---|" * len(HORIZONS_S)]
+    done = set(frame[(frame.row.isin(NETWORKS)) & (frame.n > 0)].cell)
+    for cell in dict.fromkeys(frame.cell):
+        if cell not in done:
+            continue
+        for name in list(NETWORKS) + ["ridge"]:
+            for task in ("lon", "lat"):
+                g = frame[(frame.cell == cell) & (frame.row == name) & (frame.task == task)]
+                if not g.n.any():
+                    continue
+                cols = [_fmt(r) for r in g.sort_values("horizon_s").to_dict("records")]
+                lines.append(f"| {cell} | {row_label(name) if name in NETWORKS else MODEL_LABEL['ridge']} | "
+                             f"{TASK_LABEL[task]} | " + " | ".join(cols) + " |")
+    return lines + [""]
+
+
 OVERLAP_GAPS_S = (0.1, 0.5)
 """How far apart two windows of one vehicle end (s) for :func:`overlap` to count them as near twins."""
 
@@ -364,7 +410,7 @@ def _pending(verdicts: pd.DataFrame) -> list[str]:
 
 
 def table1_markdown(frame: pd.DataFrame, verdicts: pd.DataFrame, provenance: list[str], retrain: list[str],
-                    overlap_lines: list[str] = ()) -> str:
+                    overlap_lines: list[str] = (), horizon_lines: list[str] = ()) -> str:
     lines = header("The record, Table 1: three models per cell with the baselines beside them")
     durations = sorted(frame.duration.unique())
     for prof, split in SECTIONS:
@@ -395,6 +441,7 @@ def table1_markdown(frame: pd.DataFrame, verdicts: pd.DataFrame, provenance: lis
         if missing:
             lines += ["Not yet computed in this section: " + ", ".join(
                 f"{row_label(m)} (`{retrain_target(prof, present[0], split, m)}`)" for m in missing) + ".", ""]
+    lines += list(horizon_lines)
     if overlap_lines:
         lines += ["## How near the test windows are to the training windows", "",
                   "Share of the test windows that have a window of the same vehicle ending at most 0.1 s or 0.5 s "
@@ -548,8 +595,10 @@ def make_record(table: int, results: dict[str, Path] | None = None, out_dir: str
     if table == 1:
         frame, verdicts = table1_frames(rec, data_dir and Path(data_dir))
         near = out_dir / "overlap.csv"
+        horizons = horizon_frame(rec)
+        io.write_csv(out_dir / "table1_horizons.csv", horizons)
         md = table1_markdown(frame, verdicts, provenance_note(rec.read, versions.environment()), retrain_lines(rec),
-                             overlap_markdown(pd.read_csv(near)) if near.is_file() else ())
+                             overlap_markdown(pd.read_csv(near)) if near.is_file() else (), horizon_markdown(horizons))
         io.write_csv(out_dir / "table1_verdicts.csv", verdicts)
         _, t2 = table2_frames(rec, data_dir and Path(data_dir))
         io.write_text(out_dir / "summary.md", summary_markdown(
