@@ -304,9 +304,10 @@ EXTENSION_SMOKE = dataclasses.replace(
 """The extension's machinery at toy size, used by the tests (``smoke``'s data, models and partitions)."""
 
 DIAGNOSIS_BASE = dataclasses.replace(FAST, name="diagnosis", models=("tmmoe",), table2_splits=(),
-                                     cells=((6, "random"), (6, "vehicle")))
-"""``fast``'s windows, batch, schedule and partition (fold 0 first), TMMOE only, at 6 s on both splits: the
-diagnosis variants below pair, window by window and with the same initial seed, with the ``fast`` runs."""
+                                     cells=((6, "random"),))
+"""``fast``'s windows, batch, schedule and partition (fold 0 first), TMMOE only, at 6 s on the random split (the
+paper's cell; each causal twin: 6 s on the vehicle split): the diagnosis variants below pair, window by window
+and with the same initial seed, with the ``fast`` runs."""
 
 LSTM_SMALLEST_INTENT_SIGMA2 = 5e-3
 """The LSTM's smallest intention ``sigma^2`` at its reported epoch over the claims runs (issue 47: 5e-3 to
@@ -359,6 +360,8 @@ PROFILES: dict[str, Profile] = {p.name: p for base in (SMOKE, FAST, CONTROL, PAP
 PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
     causal(CLAIMS), cells=((6, "vehicle"),))  # the causal claims cell: D = 6 s, vehicle split
 PROFILES[CLAIMS_SMOKE.name + CAUSAL_SUFFIX] = dataclasses.replace(causal(CLAIMS_SMOKE), cells=((6, "vehicle"),))
+for _name, _diag in DIAGNOSES.items():      # a diagnosis's causal twin: the causal vehicle-split cell at 6 s
+    PROFILES[_name + CAUSAL_SUFFIX] = dataclasses.replace(causal(_diag), cells=((6, "vehicle"),))
 
 
 REAL_SOURCES: tuple[str, ...] = formats.FORMATS
