@@ -35,6 +35,8 @@ SURROGATE_DIRS_diag-one-expert := data results/diag-one-expert figures/diag-one-
 SURROGATE_DIRS_diag-one-expert-causal := data results/diag-one-expert-causal figures/diag-one-expert-causal 60
 SURROGATE_DIRS_diag-no-tcn := data results/diag-no-tcn figures/diag-no-tcn 60
 SURROGATE_DIRS_diag-no-tcn-causal := data results/diag-no-tcn-causal figures/diag-no-tcn-causal 60
+SURROGATE_DIRS_diag-reference := data results/diag-reference figures/diag-reference 60
+SURROGATE_DIRS_diag-reference-causal := data results/diag-reference-causal figures/diag-reference-causal 60
 SURROGATE_DIRS_diag-longer := data results/diag-longer figures/diag-longer 60
 SURROGATE_DIRS_diag-longer-causal := data results/diag-longer-causal figures/diag-longer-causal 60
 CITYSIM_DIRS_smoke := data/citysim results/citysim/smoke figures/citysim/smoke 6
@@ -67,6 +69,8 @@ CITYSIM_DIRS_diag-one-expert := data/citysim results/citysim/diag-one-expert fig
 CITYSIM_DIRS_diag-one-expert-causal := data/citysim results/citysim/diag-one-expert-causal figures/citysim/diag-one-expert-causal 60
 CITYSIM_DIRS_diag-no-tcn := data/citysim results/citysim/diag-no-tcn figures/citysim/diag-no-tcn 60
 CITYSIM_DIRS_diag-no-tcn-causal := data/citysim results/citysim/diag-no-tcn-causal figures/citysim/diag-no-tcn-causal 60
+CITYSIM_DIRS_diag-reference := data/citysim results/citysim/diag-reference figures/citysim/diag-reference 60
+CITYSIM_DIRS_diag-reference-causal := data/citysim results/citysim/diag-reference-causal figures/citysim/diag-reference-causal 60
 CITYSIM_DIRS_diag-longer := data/citysim results/citysim/diag-longer figures/citysim/diag-longer 60
 CITYSIM_DIRS_diag-longer-causal := data/citysim results/citysim/diag-longer-causal figures/citysim/diag-longer-causal 60
 HIGHD_DIRS_smoke := data/highd results/highd/smoke figures/highd/smoke 6
@@ -99,6 +103,8 @@ HIGHD_DIRS_diag-one-expert := data/highd results/highd/diag-one-expert figures/h
 HIGHD_DIRS_diag-one-expert-causal := data/highd results/highd/diag-one-expert-causal figures/highd/diag-one-expert-causal 60
 HIGHD_DIRS_diag-no-tcn := data/highd results/highd/diag-no-tcn figures/highd/diag-no-tcn 60
 HIGHD_DIRS_diag-no-tcn-causal := data/highd results/highd/diag-no-tcn-causal figures/highd/diag-no-tcn-causal 60
+HIGHD_DIRS_diag-reference := data/highd results/highd/diag-reference figures/highd/diag-reference 60
+HIGHD_DIRS_diag-reference-causal := data/highd results/highd/diag-reference-causal figures/highd/diag-reference-causal 60
 HIGHD_DIRS_diag-longer := data/highd results/highd/diag-longer figures/highd/diag-longer 60
 HIGHD_DIRS_diag-longer-causal := data/highd results/highd/diag-longer-causal figures/highd/diag-longer-causal 60
 NGSIM_DIRS_smoke := data/ngsim results/ngsim/smoke figures/ngsim/smoke 6
@@ -131,10 +137,12 @@ NGSIM_DIRS_diag-one-expert := data/ngsim results/ngsim/diag-one-expert figures/n
 NGSIM_DIRS_diag-one-expert-causal := data/ngsim results/ngsim/diag-one-expert-causal figures/ngsim/diag-one-expert-causal 60
 NGSIM_DIRS_diag-no-tcn := data/ngsim results/ngsim/diag-no-tcn figures/ngsim/diag-no-tcn 60
 NGSIM_DIRS_diag-no-tcn-causal := data/ngsim results/ngsim/diag-no-tcn-causal figures/ngsim/diag-no-tcn-causal 60
+NGSIM_DIRS_diag-reference := data/ngsim results/ngsim/diag-reference figures/ngsim/diag-reference 60
+NGSIM_DIRS_diag-reference-causal := data/ngsim results/ngsim/diag-reference-causal figures/ngsim/diag-reference-causal 60
 NGSIM_DIRS_diag-longer := data/ngsim results/ngsim/diag-longer figures/ngsim/diag-longer 60
 NGSIM_DIRS_diag-longer-causal := data/ngsim results/ngsim/diag-longer-causal figures/ngsim/diag-longer-causal 60
-ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal claims claims-causal claims-smoke claims-smoke-causal extension extension-causal extension-lon extension-lon-causal extension-smoke extension-smoke-causal diag-fixed-sigma diag-fixed-sigma-causal diag-bounded-sigma diag-bounded-sigma-causal diag-literal-eq16 diag-literal-eq16-causal diag-regression-only diag-regression-only-causal diag-one-expert diag-one-expert-causal diag-no-tcn diag-no-tcn-causal diag-longer diag-longer-causal),)
-$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal, claims, claims-causal, claims-smoke, claims-smoke-causal, extension, extension-causal, extension-lon, extension-lon-causal, extension-smoke, extension-smoke-causal, diag-fixed-sigma, diag-fixed-sigma-causal, diag-bounded-sigma, diag-bounded-sigma-causal, diag-literal-eq16, diag-literal-eq16-causal, diag-regression-only, diag-regression-only-causal, diag-one-expert, diag-one-expert-causal, diag-no-tcn, diag-no-tcn-causal, diag-longer, diag-longer-causal)
+ifeq ($(filter $(PROFILE),smoke smoke-causal fast fast-causal control control-causal paper paper-causal claims claims-causal claims-smoke claims-smoke-causal extension extension-causal extension-lon extension-lon-causal extension-smoke extension-smoke-causal diag-fixed-sigma diag-fixed-sigma-causal diag-bounded-sigma diag-bounded-sigma-causal diag-literal-eq16 diag-literal-eq16-causal diag-regression-only diag-regression-only-causal diag-one-expert diag-one-expert-causal diag-no-tcn diag-no-tcn-causal diag-reference diag-reference-causal diag-longer diag-longer-causal),)
+$(error unknown PROFILE '$(PROFILE)': use one of smoke, smoke-causal, fast, fast-causal, control, control-causal, paper, paper-causal, claims, claims-causal, claims-smoke, claims-smoke-causal, extension, extension-causal, extension-lon, extension-lon-causal, extension-smoke, extension-smoke-causal, diag-fixed-sigma, diag-fixed-sigma-causal, diag-bounded-sigma, diag-bounded-sigma-causal, diag-literal-eq16, diag-literal-eq16-causal, diag-regression-only, diag-regression-only-causal, diag-one-expert, diag-one-expert-causal, diag-no-tcn, diag-no-tcn-causal, diag-reference, diag-reference-causal, diag-longer, diag-longer-causal)
 endif
 REAL_SOURCE := $(if $(filter highd,$(SOURCE_FORMAT)),HIGHD,$(if $(filter ngsim,$(SOURCE_FORMAT)),NGSIM,CITYSIM))
 PROFILE_DIRS := $(if $(strip $(CITYSIM_DIR)),$($(REAL_SOURCE)_DIRS_$(PROFILE)),$(SURROGATE_DIRS_$(PROFILE)))

@@ -304,10 +304,11 @@ EXTENSION_SMOKE = dataclasses.replace(
 """The extension's machinery at toy size, used by the tests (``smoke``'s data, models and partitions)."""
 
 DIAGNOSIS_BASE = dataclasses.replace(FAST, name="diagnosis", models=("tmmoe",), table2_splits=(),
-                                     cells=((6, "random"),))
-"""``fast``'s windows, batch, schedule and partition (fold 0 first), TMMOE only, at 6 s on the random split (the
-paper's cell; each causal twin: 6 s on the vehicle split): the diagnosis variants below pair, window by window
-and with the same initial seed, with the ``fast`` runs."""
+                                     cells=((6, "random"),), folds_run=3)
+"""``fast``'s windows, batch, schedule and partition, TMMOE only, at 6 s on the random split (the paper's cell;
+each causal twin: 6 s on the vehicle split), folds 0-2 of which the screen trains fold 0 first: the diagnosis
+variants below pair, window by window and with the same initial seed, with the ``fast`` runs of the same fold
+(fold 0: ``fast``'s own; folds 1 and 2: ``diag-reference``'s)."""
 
 LSTM_SMALLEST_INTENT_SIGMA2 = 5e-3
 """The LSTM's smallest intention ``sigma^2`` at its reported epoch over the claims runs (issue 47: 5e-3 to
@@ -329,6 +330,9 @@ DIAGNOSES: dict[str, Profile] = {p.name: p for p in (
                         diagnosis="(e) TMMOE with one expert"),
     dataclasses.replace(DIAGNOSIS_BASE, name="diag-no-tcn", tmmoe_kwargs=(("shared_layer", "none"),),
                         diagnosis="(f) TMMOE without the TCN: the experts and gates on the raw window"),
+    dataclasses.replace(DIAGNOSIS_BASE, name="diag-reference", models=MODELS,
+                        diagnosis="the references: the paper's TMMOE and the LSTM under fast's protocol on folds "
+                                  "1 and 2 (fold 0 is fast's own run)"),
     dataclasses.replace(DIAGNOSIS_BASE, name="diag-longer", epochs=3 * FAST.epochs,
                         lr_decay=round(FAST.lr_decay ** (1 / 3), 6), lr_decay_after=3 * FAST.lr_decay_after,
                         patience=3 * FAST.patience,
