@@ -167,7 +167,8 @@ TABLE_CODE   := $(addprefix replication/experiments/,tables.py collect.py proven
 LOOKAHEAD_CODE := replication/experiments/lookahead.py# reads two finished Table 1s, runs no step of a run
 SCHEDULING_CODE := replication/scheduling/engine.py replication/scheduling/store.py replication/scheduling/identity.py \
                 replication/scheduling/record.py# schedules, lists, stores or checks runs, runs no step of one
-ANALYSIS_CODE := replication/experiments/diagnosis.py# experiments beside the protocol (docs/diagnosis.md)
+ANALYSIS_CODE := replication/experiments/diagnosis.py replication/experiments/screen.py# experiments beside the
+# protocol and the screen's page (docs/diagnosis.md)
 CLAIMS_CODE  := replication/experiments/claims.py replication/experiments/record.py# the claims table and the record's
 # pages (docs/claims.md, docs/record.md): read finished runs
 GOAL_CODE    := replication/experiments/goal.py# the extension's goal (docs/extension.md): reads finished runs
@@ -179,7 +180,7 @@ RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) replication/extensi
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
                 equivalence claims claims-6s claims-length claims-causal claims-table extension extension-table \
-                diagnosis lookahead record-table record-runs record-group
+                diagnosis lookahead record-table record-runs record-group diagnosis-screen
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
 ENGINE       ?=
@@ -437,6 +438,26 @@ $(RESULTS_DIR)/diagnosis.md: $(STAMP) $(PROFILE_SAMPLES) replication/experiments
 .PHONY: diagnosis
 diagnosis: $(RESULTS_DIR)/diagnosis.md ## the experiments behind docs/diagnosis.md -> RESULTS_DIR/diagnosis.{csv,md}
 	@cat $<
+
+# Why TMMOE loses to the LSTM longitudinally (docs/diagnosis.md): each diagnosis profile's TMMOE at 6 s on the
+# random split, folds SCREEN_FOLDS (default 0; the references of folds 1 and 2 come from diag-reference), each
+# stored as it finishes; then the page, against the fast LSTM of the same fold. DIAG: the variants to train.
+DIAG         ?= $(filter-out diag-reference,$(filter diag-%,$(filter-out %-causal,$(PROFILE_NAMES))))
+SCREEN_FOLDS ?= 0
+SCREEN_RUN    = $(MAKE) --no-print-directory PROFILE=$(1) STORE_RUNS=1 \
+                $(foreach k,$(SCREEN_FOLDS),$(foreach m,$(2),$(call RESULTS_OF,$(1))/runs/$(m)_6s_random_f$(k).json))
+.PHONY: diagnosis-screen
+diagnosis-screen: $(STAMP) ## the diagnosis variants of TMMOE against the LSTM (DIAG=, SCREEN_FOLDS=) -> results/diagnosis-screen/screen.md
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	$(TMMOE) store restore --profile fast --results-dir $(call RESULTS_OF,fast) --data-dir $(DATA_DIR) \
+	  --store-dir $(STORE_ROOT)/fast
+	@for p in $(DIAG) $(if $(filter-out 0,$(SCREEN_FOLDS)),diag-reference); do \
+	  $(TMMOE) store restore --profile $$p --results-dir $(call RESULTS_OF,$$p) --data-dir $(DATA_DIR) \
+	    --store-dir $(STORE_ROOT)/$$p || exit $$?; done
+	@$(foreach p,$(DIAG),$(call SCREEN_RUN,$(p),tmmoe) &&) true
+	@$(if $(filter-out 0,$(SCREEN_FOLDS)),$(call SCREEN_RUN,diag-reference,tmmoe lstm),true)
+	$(TMMOE) screen --quiet
+	@cat results/diagnosis-screen/screen.md
 
 .PHONY: plan
 plan: $(RUNS_MK) ## print the run rules of PROFILE (the generated make fragment: every run file and its command)

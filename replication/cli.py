@@ -29,7 +29,7 @@ from replication.serving import predict
 from replication.tools import bench, equivalence, fresh_clone, readme
 from replication.data import lane_outlines, surrogate
 from replication.errors import EXIT_INPUT_ERROR, InputError
-from replication.experiments import baselines, claims, diagnosis, goal, lookahead, record, run, tables
+from replication.experiments import baselines, claims, diagnosis, goal, lookahead, record, run, screen, tables
 from replication.scheduling import engine, status, store, verify
 from replication.plots import convergence, make_figures
 from replication.processing import pipeline
@@ -61,6 +61,9 @@ COMMANDS: dict[str, Command] = {
                       "the paper's claims on three models per cell, with a two-level bootstrap (make claims)"),
     "record": Command(record.configure_parser, record.command,
                       "the record's Table 1 or Table 2 from the record runs there are (make table1, make table2)"),
+    "screen": Command(screen.configure_parser, screen.command,
+                      "why TMMOE loses to the LSTM longitudinally: the diagnosis variants against the LSTM "
+                      "(make diagnosis-screen)"),
     "extension": Command(goal.configure_parser, goal.command,
                          "whether the extension models (not the paper's) reach their goal against ridge and TMMOE"),
     "extension-summary": Command(goal.configure_summary_parser, goal.summary_command,

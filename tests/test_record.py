@@ -193,3 +193,27 @@ def test_overlap_is_the_share_of_test_windows_with_a_near_twin_in_training(tmp_p
     assert (wider["share_0.5s"].to_numpy() >= frame[(frame.split == "random") &
                                                     (frame.training == "fitting")]["share_0.5s"].to_numpy()).all()
     assert "| 6 s | random |" in "\n".join(record.overlap_markdown(frame))
+
+
+# --- the diagnosis screen (issue 47) --------------------------------------------------------------
+def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_gap(tmp_path):
+    from replication.experiments import screen
+
+    results = {"fast": tmp_path / "fast", "diag-fixed-sigma": tmp_path / "a", "diag-one-expert": tmp_path / "e"}
+    write_fake_runs(results["fast"], profiles.FAST, lambda s: (0.9, 1.3 if s.model == "tmmoe" else 1.0, 0.2),
+                    lambda name, s: 0.5 if name in ("majority", "logistic_regression") else 2.0)
+    for name, lon in (("diag-fixed-sigma", 1.05), ("diag-one-expert", 1.3)):
+        write_fake_runs(results[name], profiles.DIAGNOSES[name], lambda s, lon=lon: (0.9, lon, 0.2),
+                        lambda n, s: 1.0)
+        for k in (1, 2):            # the screen's first pass: fold 0 only
+            for path in (results[name] / "runs").glob(f"tmmoe_6s_random_f{k}.*"):
+                path.unlink()
+    f = screen.frame(screen.Screen(results)).set_index("variant")
+    assert f.loc["tmmoe (the paper's)", "n"] == 1 and f.loc["tmmoe (the paper's)", "diff"] == pytest.approx(0.3, abs=1e-4)
+    fixed = f.loc["diag-fixed-sigma"]
+    assert fixed.n == 1 and fixed["diff"] == pytest.approx(0.05, abs=1e-4)
+    assert fixed.gap_closed == pytest.approx(1 - 0.05 / 0.3, abs=1e-3) and fixed.explains == "closes half"
+    assert f.loc["diag-one-expert", "explains"] == "does not explain" and f.loc["diag-one-expert", "gap_closed"] == 0
+    assert f.loc["diag-no-tcn", "n"] == 0
+    md = screen.markdown(f.reset_index(), ["Made from fakes."])
+    assert "(n = 1)" in md and "not yet computed (`make diagnosis-screen`)" in md and "never the paper's TMMOE" in md

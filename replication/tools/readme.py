@@ -90,7 +90,8 @@ TABLE_ONLY = ("replication/experiments/tables.py", "replication/experiments/coll
               "replication/experiments/provenance.py", "replication/experiments/horizons.py",
               "replication/experiments/anticipation.py", "replication/experiments/bootstrap.py",
               "replication/experiments/lookahead.py", "replication/experiments/claims.py",
-              "replication/experiments/goal.py", "replication/experiments/record.py")
+              "replication/experiments/goal.py", "replication/experiments/record.py",
+              "replication/experiments/screen.py")
 """Modules that only read finished runs and render tables: no run imports them."""
 ANALYSIS_ONLY = ("replication/experiments/diagnosis.py",)
 """Experiments beside the protocol (docs/diagnosis.md): no run of a table imports them."""
@@ -116,7 +117,8 @@ valid (the Makefile's run rules do not depend on it either; tests/test_readme.py
 imports of its entry module in :data:`RUN_KIND_ENTRY`)."""
 OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py",
                 **{goal: "replication/experiments/goal.py" for goal in EXTENSION_GOALS},
-                **{page: RECORD_CODE for page in RECORD_PAGES}}
+                **{page: RECORD_CODE for page in RECORD_PAGES},
+                "results/diagnosis-screen/screen.md": "replication/experiments/screen.py"}
 """Modules that render one table only (no run and no other table's rendering imports them): a change there
 is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
