@@ -141,6 +141,18 @@ def test_the_per_horizon_errors_are_each_folds_rmse_at_that_step(tmp_path):
     assert "3 s, vehicle split |" not in lines                           # no network done there
 
 
+def test_the_findings_count_the_verdicts_of_the_cells_of_three_models_and_name_the_surrogate(tmp_path):
+    results = _fake_record(tmp_path)
+    rec = record.Record(results, tmp_path / "no-store")
+    _, verdicts = record.table1_frames(rec)
+    _, t2 = record.table2_frames(rec)
+    md = record.summary_markdown(verdicts, t2, None, ["Made from fakes."])
+    assert "SUMO surrogate of Freeway B" in md and "never on CitySim" in md
+    assert "longitudinal RMSE supported in 5 of 5 cells (TMMOE minus LSTM -0.350 m)" in md
+    assert "TMMOE, longitudinal RMSE against Ridge (last step): network better in 3 of 3" in md
+    assert "**Table 2, without the coupling degree** (6 s, random split, n = 3)" in md
+
+
 def test_table2_of_the_record_says_whether_a_removal_hurts(tmp_path):
     results = _fake_record(tmp_path)
     frame, verdicts = record.table2_frames(record.Record(results, tmp_path / "no-store"))

@@ -519,9 +519,13 @@ def _span(values) -> str:
     return f"{lo:+.3f}" if round(lo, 3) == round(hi, 3) else f"{lo:+.3f} to {hi:+.3f}"
 
 
-def _count(rows: pd.DataFrame, verdict: str) -> str:
-    picked = rows[rows.verdict == verdict]
-    return f"{len(picked)} of {len(rows)}"
+CLAIM_VERDICTS = ("supported", "contradicted", "not resolved")
+
+
+def _tally(rows: pd.DataFrame, verdicts: tuple[str, ...], unit: str = "") -> str:
+    """``supported in 3 of 5 cells, not resolved in 2 of 5 cells``: how many rows hold each verdict there is."""
+    return ", ".join(f"{v} in {(rows.verdict == v).sum()} of {len(rows)}{unit}" for v in verdicts
+                     if (rows.verdict == v).any())
 
 
 def summary_markdown(verdicts: pd.DataFrame, table2: pd.DataFrame, near: pd.DataFrame | None,
@@ -542,9 +546,7 @@ def summary_markdown(verdicts: pd.DataFrame, table2: pd.DataFrame, near: pd.Data
         rows = claim[claim.task == task]
         if rows.empty:
             continue
-        parts = [f"{v} in {_count(rows, v)} cells" for v in ("supported", "contradicted", "not resolved")
-                 if (rows.verdict == v).any()]
-        lines.append(f"  - {label} {', '.join(parts)} (TMMOE minus LSTM {_span(rows['diff'])}"
+        lines.append(f"  - {label} {_tally(rows, CLAIM_VERDICTS, ' cells')} (TMMOE minus LSTM {_span(rows['diff'])}"
                      f"{' m' if task != 'intent' else ''}).")
     for split, words in (("random", "random split"), ("vehicle", "vehicle split")):
         rows = vs[vs.cell.str.contains(f"{split} split")]
@@ -556,10 +558,9 @@ def summary_markdown(verdicts: pd.DataFrame, table2: pd.DataFrame, near: pd.Data
                 r = rows[(rows.task == task) & (rows.a == net)]
                 if r.empty:
                     continue
-                parts = [f"{v} in {_count(r, v)}" for v in ("network better", "baseline better", "not resolved")
-                         if (r.verdict == v).any()]
                 best = ", ".join(sorted({MODEL_LABEL.get(b, b) for b in r.b}))
-                lines.append(f"  - {row_label(net)}, {label} against {best}: {', '.join(parts)} "
+                lines.append(f"  - {row_label(net)}, {label} against {best}: "
+                             f"{_tally(r, ('network better', 'baseline better', 'not resolved'))} "
                              f"(network minus baseline {_span(r['diff'])}{' m' if task != 'intent' else ''}).")
     if near is not None and not near.empty:
         six = near[near.duration == 6]
@@ -578,10 +579,8 @@ def summary_markdown(verdicts: pd.DataFrame, table2: pd.DataFrame, near: pd.Data
             r = t2[t2["drop"] == drop]
             if r.empty:
                 continue
-            parts = [f"{v} in {_count(r, v)}" for v in ("supported", "contradicted", "not resolved")
-                     if (r.verdict == v).any()]
             lines.append(f"* **Table 2, without the {DROP_LABEL[drop].lower()}** (6 s, random split, n = 3), "
-                         f"the paper's direction on each metric: {', '.join(parts)} metrics.")
+                         f"the paper's direction on each metric: {_tally(r, CLAIM_VERDICTS)} metrics.")
     return "\n".join(lines + [""] + provenance + [""])
 
 
