@@ -172,14 +172,16 @@ def test_a_restored_run_made_from_other_samples_than_the_baselines_is_refused(tm
     (root / cells.PAPER).mkdir(parents=True)
     entry = {"file": "samples_6s.npz", "sha256": "f" * 64, "checked": "by hand"}
     (root / cells.PAPER / f"{name}.store.json").write_text(json.dumps(
-        {"members": {result.name: {"sha256": hashlib.sha256(result.read_bytes()).hexdigest()}}, "samples": entry}))
+        {"archive": {"bytes": 0, "sha256": ""},
+         "members": {result.name: {"sha256": hashlib.sha256(result.read_bytes()).hexdigest()}}, "samples": entry}))
     rec = record.Record(results, root)
     with pytest.raises(InputError) as err:
         record.table1_frames(rec, data)
     assert f"run {name} was made from other data" in err.value.format() and "RETRAIN=1" in err.value.format()
     entry["sha256"] = identity.samples_sha256(data / "samples_6s.npz")
     (root / cells.PAPER / f"{name}.store.json").write_text(json.dumps(
-        {"members": {result.name: {"sha256": hashlib.sha256(result.read_bytes()).hexdigest()}}, "samples": entry}))
+        {"archive": {"bytes": 0, "sha256": ""},
+         "members": {result.name: {"sha256": hashlib.sha256(result.read_bytes()).hexdigest()}}, "samples": entry}))
     served = record.Record(results, root)
     record.table1_frames(served, data)         # the same samples: served
     spec = next(s for s in store.planned(CLAIMS) if s.name == name)

@@ -27,7 +27,6 @@ compared with the local samples file's, which the baselines beside it are fitted
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 from pathlib import Path
 
@@ -41,7 +40,7 @@ from replication.experiments.collect import RunPredictions
 from replication.experiments.metrics import rounded
 from replication.experiments.provenance import provenance_note
 from replication.experiments.tables import DROP_LABEL, MODEL_LABEL
-from replication.scheduling import identity
+from replication.scheduling import identity, store, verify
 from replication.scheduling import record as cells_of
 from replication.scheduling.plan import RunSpec
 
@@ -97,6 +96,7 @@ class Record:
         self.preds = {p: RunPredictions(d) for p, d in self.results.items()}
         self.read: dict[str, dict] = {}
         self.specs: dict[str, RunSpec] = {}
+        self._stored: dict[str, dict | None] = {}
 
     def runs(self, prof: str, spec_of, folds=cells_of.FOLDS) -> list[RunSpec]:
         """The runs of ``prof`` that are done among ``spec_of(fold)`` for every fold."""
@@ -122,14 +122,16 @@ class Record:
 
     def stored_record(self, prof: str, spec: RunSpec) -> dict | None:
         """The store's record of a run whose result file is the stored one (a run restored from ``store/``),
-        else ``None`` (a run trained in this checkout)."""
-        path = self.store_root / prof / f"{spec.name}.store.json"
-        if not path.is_file():
-            return None
-        rec = json.loads(path.read_text())
-        local = spec.path(self.results[prof]).read_bytes()
-        return rec if rec["members"].get(spec.path(self.results[prof]).name, {}).get("sha256") == \
-            hashlib.sha256(local).hexdigest() else None
+        else ``None`` (a run trained in this checkout); read and compared once per run."""
+        key = f"{prof}/{spec.name}"
+        if key not in self._stored:
+            directory = self.store_root / prof
+            rec = store.read_record(directory, spec.name) if (directory / f"{spec.name}.store.json").is_file() \
+                else None
+            result = spec.path(self.results[prof])
+            same = rec is not None and rec["members"].get(result.name, {}).get("sha256") == verify.sha256(result)
+            self._stored[key] = rec if same else None
+        return self._stored[key]
 
     def stored_samples(self, prof: str, spec: RunSpec) -> str | None:
         rec = self.stored_record(prof, spec)
