@@ -180,7 +180,8 @@ RUN_DEPS     := $(STAMP) $(wildcard replication/models/*.py) replication/extensi
 TABLE_DEPS   := $(STAMP) $(TABLE_CODE)
 NO_RUN_GOALS := help install clean distclean test test-unit surrogate data bench readme notebooks status fresh-clone \
                 equivalence claims claims-6s claims-length claims-causal claims-table extension extension-table \
-                diagnosis lookahead record-table record-runs record-group diagnosis-screen
+                diagnosis lookahead record-table record-runs record-group diagnosis-screen \
+                diagnosis-confirm diagnosis-page
 # ENGINE=local|ray: the tables' runs are made by `tmmoe runs` first (one Ray task per run with
 # ENGINE=ray, on the cluster at RAY_ADDRESS); make then only collects them. Default: make's own -j.
 ENGINE       ?=
@@ -442,20 +443,47 @@ diagnosis: $(RESULTS_DIR)/diagnosis.md ## the experiments behind docs/diagnosis.
 # Why TMMOE loses to the LSTM longitudinally (docs/diagnosis.md): each diagnosis profile's TMMOE at 6 s on the
 # random split, folds SCREEN_FOLDS (default 0; the references of folds 1 and 2 come from diag-reference), each
 # stored as it finishes; then the page, against the fast LSTM of the same fold. DIAG: the variants to train.
-DIAG         ?= $(filter-out diag-reference,$(filter diag-%,$(filter-out %-causal,$(PROFILE_NAMES))))
-SCREEN_FOLDS ?= 0
-SCREEN_RUN    = $(MAKE) --no-print-directory PROFILE=$(1) STORE_RUNS=1 \
-                $(foreach k,$(SCREEN_FOLDS),$(foreach m,$(2),$(call RESULTS_OF,$(1))/runs/$(m)_6s_random_f$(k).json))
-.PHONY: diagnosis-screen
-diagnosis-screen: $(STAMP) ## the diagnosis variants of TMMOE against the LSTM (DIAG=, SCREEN_FOLDS=) -> results/diagnosis-screen/screen.md
+# SCREEN_INPUTS=causal: their causal twins at 6 s on the vehicle split, against the fast-causal LSTM.
+DIAG          ?= $(filter-out diag-reference %$(CONFIRM_SUFFIX),$(filter diag-%,$(filter-out %-causal,$(PROFILE_NAMES))))
+SCREEN_FOLDS  ?= 0
+SCREEN_INPUTS ?= paper
+CONFIRM_SUFFIX = -claims
+SCREEN_TWIN    = $(if $(filter causal,$(SCREEN_INPUTS)),-causal)
+SCREEN_CELL    = $(if $(filter causal,$(SCREEN_INPUTS)),6s_vehicle,6s_random)
+SCREEN_RUN     = $(MAKE) --no-print-directory PROFILE=$(1) STORE_RUNS=1 \
+                 $(foreach k,$(2),$(foreach m,$(3),$(call RESULTS_OF,$(1))/runs/$(m)_$(4)_f$(k).json))
+# every profile the page reads: fast and its causal twin, the claims LSTM, each diagnosis, its twin and its
+# confirmation on the claims protocol
+DIAG_ALL       = $(filter diag-%,$(PROFILE_NAMES))
+SCREEN_STORED  = fast fast-causal $(CLAIMS) $(DIAG_ALL)
+STORE_RESTORE  = $(TMMOE) store restore --profile $(1) --results-dir $(call RESULTS_OF,$(1)) --data-dir $(DATA_DIR) \
+                 --store-dir $(STORE_ROOT)/$(1)
+.PHONY: diagnosis-screen diagnosis-confirm diagnosis-page
+diagnosis-screen: $(STAMP) ## train the diagnosis variants (DIAG=, SCREEN_FOLDS=, SCREEN_INPUTS=paper|causal), then the page
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
-	$(TMMOE) store restore --profile fast --results-dir $(call RESULTS_OF,fast) --data-dir $(DATA_DIR) \
-	  --store-dir $(STORE_ROOT)/fast
-	@for p in $(DIAG) $(if $(filter-out 0,$(SCREEN_FOLDS)),diag-reference); do \
-	  $(TMMOE) store restore --profile $$p --results-dir $(call RESULTS_OF,$$p) --data-dir $(DATA_DIR) \
-	    --store-dir $(STORE_ROOT)/$$p || exit $$?; done
-	@$(foreach p,$(DIAG),$(call SCREEN_RUN,$(p),tmmoe) &&) true
-	@$(if $(filter-out 0,$(SCREEN_FOLDS)),$(call SCREEN_RUN,diag-reference,tmmoe lstm),true)
+	$(call STORE_RESTORE,fast$(SCREEN_TWIN))
+	@$(foreach p,$(addsuffix $(SCREEN_TWIN),$(DIAG) $(if $(filter-out 0,$(SCREEN_FOLDS)),diag-reference)),\
+	  $(call STORE_RESTORE,$(p)) &&) true
+	@$(foreach p,$(DIAG),$(call SCREEN_RUN,$(p)$(SCREEN_TWIN),$(SCREEN_FOLDS),tmmoe,$(SCREEN_CELL)) &&) true
+	@$(if $(filter-out 0,$(SCREEN_FOLDS)),$(call SCREEN_RUN,diag-reference$(SCREEN_TWIN),$(filter-out 0,\
+	  $(SCREEN_FOLDS)),tmmoe lstm,$(SCREEN_CELL)),true)
+	@$(MAKE) --no-print-directory diagnosis-page
+
+# CONFIRM: the variant that explains the gap, confirmed on the claims protocol (every window) at 6 s on the
+# random split, folds 0-2, each run stored as it finishes and paired with the stored claims LSTM
+CONFIRM       ?=
+diagnosis-confirm: $(STAMP) ## a variant on the claims protocol, 3 folds, stored (CONFIRM=diag-...), then the page
+	@test -n "$(CONFIRM)" || { echo "make diagnosis-confirm: name the variant, e.g. CONFIRM=diag-fixed-sigma" \
+	  "(make help; docs/diagnosis.md)" >&2; exit 2; }
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	$(call STORE_RESTORE,$(CLAIMS))
+	$(call STORE_RESTORE,$(CONFIRM)$(CONFIRM_SUFFIX))
+	@$(call SCREEN_RUN,$(CONFIRM)$(CONFIRM_SUFFIX),0 1 2,tmmoe,6s_random)
+	@$(MAKE) --no-print-directory diagnosis-page
+
+diagnosis-page: $(STAMP) ## the diagnosis page from the stored and finished runs, trains nothing -> results/diagnosis-screen/
+	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
+	@$(foreach p,$(SCREEN_STORED),$(call STORE_RESTORE,$(p)) >/dev/null &&) true
 	$(TMMOE) screen --quiet
 	@cat results/diagnosis-screen/screen.md
 
@@ -504,6 +532,8 @@ gallery: ## copy the PNGs of `make figures` (fast profile) into docs/gallery/, t
 	@test "$(PROFILE)" = fast || { echo "the gallery shows the fast profile: make gallery PROFILE=fast" >&2; exit 2; }
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(FIGURE_FILES)
 	cp $(filter %.png,$(FIGURE_FILES)) docs/gallery/
+	@if [ -f figures/diagnosis-screen/loss_curves.png ]; then \
+	  cp figures/diagnosis-screen/loss_curves.png docs/gallery/diagnosis_loss_curves.png; fi
 
 # ---------------------------------------------------------------- README
 .PHONY: fresh-clone lint

@@ -314,6 +314,15 @@ LSTM_SMALLEST_INTENT_SIGMA2 = 5e-3
 """The LSTM's smallest intention ``sigma^2`` at its reported epoch over the claims runs (issue 47: 5e-3 to
 1.4e-2 on the random split, 1e-2 to 2.2e-2 on the vehicle split); the bound of ``diag-bounded-sigma``."""
 
+def stretched(profile: Profile, factor: int) -> Profile:
+    """``profile``'s schedule stretched ``factor`` times in time: ``factor`` times the epochs, the patience and
+    the epochs before the rate decays, and the per-epoch decay its ``factor``-th root (the same rate at the
+    same share of the run)."""
+    return dataclasses.replace(profile, epochs=factor * profile.epochs,
+                               lr_decay=round(profile.lr_decay ** (1 / factor), 6),
+                               lr_decay_after=factor * profile.lr_decay_after, patience=factor * profile.patience)
+
+
 DIAGNOSES: dict[str, Profile] = {p.name: p for p in (
     dataclasses.replace(DIAGNOSIS_BASE, name="diag-fixed-sigma", loss_kwargs=(("trainable_sigmas", False),),
                         diagnosis="(a) eq. 16's sigmas fixed at 1: Lc + (Lr1 + Lr2) / 2, not trained"),
@@ -333,14 +342,35 @@ DIAGNOSES: dict[str, Profile] = {p.name: p for p in (
     dataclasses.replace(DIAGNOSIS_BASE, name="diag-reference", models=MODELS,
                         diagnosis="the references: the paper's TMMOE and the LSTM under fast's protocol on folds "
                                   "1 and 2 (fold 0 is fast's own run)"),
-    dataclasses.replace(DIAGNOSIS_BASE, name="diag-longer", epochs=3 * FAST.epochs,
-                        lr_decay=round(FAST.lr_decay ** (1 / 3), 6), lr_decay_after=3 * FAST.lr_decay_after,
-                        patience=3 * FAST.patience,
+    dataclasses.replace(stretched(DIAGNOSIS_BASE, 3), name="diag-longer",
                         diagnosis="(g) TMMOE trained longer: fast's schedule stretched three times in time "
                                   "(at most 120 epochs, patience 12)"),
 )}
 """The diagnosis of TMMOE's longitudinal error (issue 47, docs/diagnosis.md): each a variant selected by name,
 labelled as a diagnosis and never as the paper's TMMOE, paired with the ``fast`` LSTM of the same fold."""
+
+CONFIRM_SUFFIX = "-claims"
+STRETCH_OF = {"diag-longer": 3}
+"""A diagnosis whose schedule is :func:`stretched`: the factor, applied to the claims schedule in its confirmation."""
+
+
+def confirmation(diag: Profile) -> Profile:
+    """The confirmation of diagnosis ``diag`` on the claims protocol (issue 47): :data:`CLAIMS`'s every window,
+    batch, schedule and folds 0-2 at 6 s on the random split, TMMOE only, with ``diag``'s variant of the model,
+    the loss or the schedule; its runs pair, window by window, with the stored claims LSTM of the same fold.
+
+        make diagnosis-confirm CONFIRM=diag-fixed-sigma   # results/diag-fixed-sigma-claims/, stored
+    """
+    base = stretched(CLAIMS, STRETCH_OF[diag.name]) if diag.name in STRETCH_OF else CLAIMS
+    return dataclasses.replace(base, name=diag.name + CONFIRM_SUFFIX, models=("tmmoe",), cells=((6, "random"),),
+                               tmmoe_kwargs=diag.tmmoe_kwargs, loss_kwargs=diag.loss_kwargs,
+                               log_sigma_scale=diag.log_sigma_scale,
+                               diagnosis=diag.diagnosis + "; on the claims protocol (every window)")
+
+
+CONFIRMATIONS: dict[str, Profile] = {
+    name + CONFIRM_SUFFIX: confirmation(diag) for name, diag in DIAGNOSES.items() if name != "diag-reference"}
+"""Each diagnosis (but the references) on the claims protocol, for the one that explains the gap."""
 
 PAPER_RUNS_OF = {EXTENSION.name: FAST.name, EXTENSION_LON.name: FAST.name, EXTENSION_SMOKE.name: SMOKE.name}
 """An extension profile -> the profile whose runs of the paper's models its comparisons pair with
@@ -366,6 +396,7 @@ PROFILES[CLAIMS.name + CAUSAL_SUFFIX] = dataclasses.replace(
 PROFILES[CLAIMS_SMOKE.name + CAUSAL_SUFFIX] = dataclasses.replace(causal(CLAIMS_SMOKE), cells=((6, "vehicle"),))
 for _name, _diag in DIAGNOSES.items():      # a diagnosis's causal twin: the causal vehicle-split cell at 6 s
     PROFILES[_name + CAUSAL_SUFFIX] = dataclasses.replace(causal(_diag), cells=((6, "vehicle"),))
+PROFILES.update(CONFIRMATIONS)              # the paper's processing only, as the claims table's 6 s random cell
 
 
 REAL_SOURCES: tuple[str, ...] = formats.FORMATS

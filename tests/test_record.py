@@ -213,21 +213,105 @@ def test_overlap_is_the_share_of_test_windows_with_a_near_twin_in_training(tmp_p
 def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_gap(tmp_path):
     from replication.experiments import screen
 
-    results = {"fast": tmp_path / "fast", "diag-fixed-sigma": tmp_path / "a", "diag-one-expert": tmp_path / "e"}
-    write_fake_runs(results["fast"], profiles.FAST, lambda s: (0.9, 1.3 if s.model == "tmmoe" else 1.0, 0.2),
-                    lambda name, s: 0.5 if name in ("majority", "logistic_regression") else 2.0)
-    for name, lon in (("diag-fixed-sigma", 1.05), ("diag-one-expert", 1.3)):
-        write_fake_runs(results[name], profiles.DIAGNOSES[name], lambda s, lon=lon: (0.9, lon, 0.2),
-                        lambda n, s: 1.0)
-        for k in (1, 2):            # the screen's first pass: fold 0 only
-            for path in (results[name] / "runs").glob(f"tmmoe_6s_random_f{k}.*"):
+    def fake(name, profile, lon_of, keep_folds=None):
+        results[name] = tmp_path / name
+        write_fake_runs(results[name], profile, lambda s: (0.9, lon_of(s), 0.2),
+                        lambda n, s: 0.5 if n in ("majority", "logistic_regression") else 2.0)
+        for path in (results[name] / "runs").glob("tmmoe_*"):
+            if keep_folds is not None and not any(f"_f{k}." in path.name for k in keep_folds):
                 path.unlink()
-    f = screen.frame(screen.Screen(results)).set_index("variant")
-    assert f.loc["tmmoe (the paper's)", "n"] == 1 and f.loc["tmmoe (the paper's)", "diff"] == pytest.approx(0.3, abs=1e-4)
+
+    results = {}
+    fake("fast", profiles.FAST, lambda s: 1.3 if s.model == "tmmoe" else 1.0)
+    fake("fast-causal", profiles.get_profile("fast-causal"), lambda s: 1.6 if s.model == "tmmoe" else 1.4)
+    fake("claims", profiles.CLAIMS, lambda s: 1.1 if s.model == "tmmoe" else 1.0)
+    for name, lon in (("diag-fixed-sigma", 1.05), ("diag-one-expert", 1.3), ("diag-literal-eq16", 1.35)):
+        fake(name, profiles.DIAGNOSES[name], lambda s, lon=lon: lon, keep_folds=(0,))   # the first pass: fold 0
+    fake("diag-fixed-sigma-causal", profiles.get_profile("diag-fixed-sigma-causal"), lambda s: 1.45, (0,))
+    fake("diag-fixed-sigma-claims", profiles.CONFIRMATIONS["diag-fixed-sigma-claims"], lambda s: 1.02)
+
+    frame = screen.frame(screen.Screen(results))
+    f = frame[frame.section == "paper"].set_index("variant")
+    assert f.loc[screen.PAPERS, "n"] == 1 and f.loc[screen.PAPERS, "diff"] == pytest.approx(0.3, abs=1e-4)
     fixed = f.loc["diag-fixed-sigma"]
-    assert fixed.n == 1 and fixed["diff"] == pytest.approx(0.05, abs=1e-4)
+    assert fixed.n == 1 and fixed["diff"] == pytest.approx(0.05, abs=1e-4) and fixed.lat_diff == pytest.approx(0)
     assert fixed.gap_closed == pytest.approx(1 - 0.05 / 0.3, abs=1e-3) and fixed.explains == "closes half"
     assert f.loc["diag-one-expert", "explains"] == "does not explain" and f.loc["diag-one-expert", "gap_closed"] == 0
     assert f.loc["diag-no-tcn", "n"] == 0
-    md = screen.markdown(f.reset_index(), ["Made from fakes."])
+    # the causal vehicle-split cell pairs the twin with fast-causal's LSTM; the confirmation with the claims LSTM
+    c = frame[frame.section == "causal"].set_index("variant")
+    assert c.loc["diag-fixed-sigma", "n"] == 1 and c.loc["diag-fixed-sigma", "diff"] == pytest.approx(0.05, abs=1e-4)
+    assert c.loc["diag-fixed-sigma", "gap_closed"] == pytest.approx(0.75, abs=1e-3)
+    k = frame[frame.section == "confirmation"].set_index("variant")
+    assert k.loc[screen.PAPERS, "n"] == 3 and k.loc["diag-fixed-sigma", "n"] == 3
+    assert k.loc["diag-fixed-sigma", "gap_closed"] == pytest.approx(0.8, abs=1e-3)
+    assert screen.decisive(frame) == "diag-fixed-sigma"
+    text = screen.answer(frame)
+    assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
+    assert "+0.020 m [" in text and "`diag-literal-eq16`" in text and "not what costs" in text
+    md = screen.markdown(frame, ["Made from fakes."], text)
     assert "(n = 1)" in md and "not yet computed (`make diagnosis-screen`)" in md and "never the paper's TMMOE" in md
+    assert md.count("## 6 s") == 3 and "## The answer" in md
+    # nothing screened yet: the answer says so, and names no variant
+    bare = screen.frame(screen.Screen({"fast": results["fast"]}))
+    assert screen.decisive(bare) is None and screen.answer(bare).startswith("No variant screened so far (0 of 7")
+
+
+def test_the_screen_writes_its_page_answer_and_curves(tmp_path):
+    from replication.experiments import screen
+
+    results = {"fast": tmp_path / "fast"}
+    write_fake_runs(results["fast"], profiles.FAST, lambda s: (0.9, 1.2 if s.model == "tmmoe" else 1.0, 0.2),
+                    lambda n, s: 1.0)
+    for model in ("tmmoe", "lstm"):
+        io_path = results["fast"] / "runs" / f"{model}_6s_random_f0.history.json"
+        io_path.write_text(json.dumps({k: [0.5, 0.1, 0.02] for k in ("loss", "intent_loss", "lon_loss", "lat_loss",
+                                                                   "val_intent_loss", "val_lon_loss", "sigma_intent")}))
+    assert screen.make_screen(tmp_path / "out", results, quiet=True, figures_dir=tmp_path / "fig") == 0
+    answer = (tmp_path / "out" / "answer.md").read_text()
+    assert answer.startswith("**Why TMMOE loses longitudinally**") and "Made from" in answer
+    assert (tmp_path / "fig" / "loss_curves.png").stat().st_size > 0
+    f = screen.frame(screen.Screen(results))
+    row = f[(f.section == "paper") & (f.variant == screen.PAPERS)].iloc[0]
+    # at the reported epoch: the last one where the run names none
+    assert row.lon_loss == pytest.approx(0.02) and row.intent_sigma2 == pytest.approx(4e-4)
+
+
+def test_each_confirmation_is_its_variant_on_the_claims_protocol():
+    from replication.scheduling import plan
+
+    assert set(profiles.CONFIRMATIONS) == {n + profiles.CONFIRM_SUFFIX for n in profiles.DIAGNOSES if n != "diag-reference"}
+    claims_fields = ("batch_size", "window_stride", "max_samples", "folds", "folds_run", "min_delta", "inputs")
+    for name, conf in profiles.CONFIRMATIONS.items():
+        diag = profiles.DIAGNOSES[name.removesuffix(profiles.CONFIRM_SUFFIX)]
+        assert profiles.get_profile(name) is conf and conf.models == ("tmmoe",) and conf.cell_ids == ((6, "random"),)
+        assert all(getattr(conf, k) == getattr(profiles.CLAIMS, k) for k in claims_fields), name
+        assert (conf.tmmoe_kwargs, conf.loss_kwargs, conf.log_sigma_scale) == \
+            (diag.tmmoe_kwargs, diag.loss_kwargs, diag.log_sigma_scale)
+        assert conf.diagnosis.startswith(diag.diagnosis) and "diagnosis" in conf.as_dict()
+        # its runs have the claims runs' test windows: the same cell, folds and partition
+        assert [s.name for s in plan.table1_runs(conf)] == [f"tmmoe_6s_random_f{k}" for k in range(3)]
+    longer = profiles.CONFIRMATIONS["diag-longer-claims"]
+    assert (longer.epochs, longer.patience, longer.lr_decay_after) == (3 * profiles.CLAIMS.epochs,
+                                                                      3 * profiles.CLAIMS.patience,
+                                                                      3 * profiles.CLAIMS.lr_decay_after)
+    assert longer.lr_decay ** 3 == pytest.approx(profiles.CLAIMS.lr_decay, rel=1e-5)
+    assert profiles.CONFIRMATIONS["diag-fixed-sigma-claims"].epochs == profiles.CLAIMS.epochs
+
+
+@pytest.mark.e2e
+def test_the_screen_targets_train_only_the_variants_named(tmp_path):
+    def make_var(name, *args):
+        show = tmp_path / "show.mk"                       # read after the Makefile: its variables are set
+        show.write_text(f"$(info {name}=$({name}))\n")
+        out = subprocess.run(["make", "--no-print-directory", "-s", "-f", "Makefile", "-f", str(show), *args, "help"],
+                             cwd=config.ROOT, capture_output=True, text=True, check=True).stdout
+        return out.splitlines()[0].removeprefix(f"{name}=").split()
+
+    assert sorted(make_var("DIAG")) == sorted(n for n in profiles.DIAGNOSES if n != "diag-reference")
+    assert make_var("SCREEN_CELL", "SCREEN_INPUTS=causal") == ["6s_vehicle"]
+    assert set(make_var("SCREEN_STORED")) == {"fast", "fast-causal", "claims"} | {
+        n for n in profiles.PROFILES if n.startswith("diag-")}
+    missing = subprocess.run(["make", "--no-print-directory", "diagnosis-confirm"], cwd=config.ROOT,
+                             capture_output=True, text=True)
+    assert missing.returncode == 2 and "CONFIRM=diag-" in missing.stderr

@@ -1,22 +1,34 @@
-"""The screen of TMMOE's longitudinal error (``tmmoe screen``, ``make diagnosis-screen``; docs/diagnosis.md).
+"""The screen of TMMOE's longitudinal error (``tmmoe screen``, ``make diagnosis-page``; docs/diagnosis.md).
 
-Each diagnosis variant (:data:`replication.profiles.DIAGNOSES`, never the paper's TMMOE) is trained on
-``fast``'s windows and partition at 6 s on the random split, fold 0 first, and paired window by window
-with the ``fast`` LSTM of the same fold (fold 0: ``fast``'s own run; folds 1 and 2: ``diag-reference``'s).
-Per variant, the page gives accuracy, lon and lat RMSE (mean ± sd over the folds done, n), the paired
-lon difference to the LSTM with the two-level interval of docs/claims.md (with one fold it is the
-bootstrap over the test vehicles; such rows are marked n = 1), the share of TMMOE's gap to the LSTM that
-the variant closes, its training and validation losses at the reported epoch, its epochs and wall time.
+Each diagnosis variant (:data:`replication.profiles.DIAGNOSES`, never the paper's TMMOE) is trained in three
+places, each a section of the page (:data:`SECTIONS`):
+
+- ``paper``: ``fast``'s windows and partition at 6 s on the random split (the paper's cell), fold 0 first,
+  paired window by window with the ``fast`` LSTM of the same fold (fold 0: ``fast``'s own run; folds 1 and 2:
+  ``diag-reference``'s);
+- ``causal``: the variant's causal twin at 6 s on the vehicle split, against ``fast-causal``'s LSTM (folds 1
+  and 2: ``diag-reference-causal``'s), where the gap is largest;
+- ``confirmation``: the variant on the claims protocol (every window, :data:`replication.profiles.CONFIRMATIONS`),
+  folds 0-2, against the stored claims LSTM of the same fold.
+
+Per variant, the page gives accuracy, lon and lat RMSE (mean ± sd over the folds done, n), the paired lon and
+lat differences to the LSTM with the two-level interval of docs/claims.md (with one fold it is the bootstrap
+over the test vehicles; such rows are marked n = 1), the share of TMMOE's gap to the LSTM that the variant
+closes, its training and validation losses and its intention sigma^2 at the reported epoch (fold 0), its epochs
+and wall time.
 
 A variant **explains** the gap where its paired lon difference to the LSTM holds 0, or where it closes at
-least half of the paper's TMMOE's gap (``closes half``); else ``does not explain``.
+least half of the paper's TMMOE's gap (``closes half``); else ``does not explain``. The answer
+(:func:`answer`, ``answer.md``) names the variant that explains most on the most folds, and says what the
+literal eq. 16 does.
 
-    tmmoe screen                   # results/diagnosis-screen/screen.{csv,md}
+    tmmoe screen                   # results/diagnosis-screen/{screen.csv,screen.md,answer.md}, the curves figure
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
@@ -30,36 +42,83 @@ from replication.experiments.metrics import rounded
 from replication.experiments.provenance import provenance_note
 from replication.scheduling.plan import RunSpec
 
-CELL = (6, "random")
 REFERENCE = "diag-reference"
 OUT_DIR = Path("results") / "diagnosis-screen"
+FIGURES_DIR = Path("figures") / "diagnosis-screen"
 LOSS_KEYS = ("intent_loss", "lon_loss", "lat_loss")
+PAPERS = "tmmoe (the paper's)"
+LITERAL = "diag-literal-eq16"
+
+
+@dataclasses.dataclass(frozen=True)
+class Section:
+    """One cell of the screen: where its variants' runs and its references live.
+
+    Args:
+        key: ``paper``, ``causal`` or ``confirmation``.
+        title: the section's heading.
+        cell: ``(D, split)``.
+        suffix: appended to a diagnosis's name to give the profile of its runs here.
+        references: ``fold -> profile`` of the paper's TMMOE and the LSTM of that fold.
+    """
+
+    key: str
+    title: str
+    cell: tuple[int, str]
+    suffix: str
+    references: tuple[tuple[int, str], ...]
+
+    @property
+    def folds(self) -> tuple[int, ...]:
+        return tuple(k for k, _ in self.references)
+
+    def reference(self, model: str, fold: int) -> tuple[str, RunSpec]:
+        """The profile and run of the reference ``model`` (``tmmoe``, ``lstm``) of ``fold``."""
+        return dict(self.references)[fold], RunSpec("model", self.cell[0], self.cell[1], fold, model=model)
+
+    def variant(self, name: str, fold: int) -> tuple[str, RunSpec]:
+        return name + self.suffix, RunSpec("model", self.cell[0], self.cell[1], fold, model="tmmoe")
+
+
+def _references(first: str, rest: str) -> tuple[tuple[int, str], ...]:
+    return tuple((k, first if k in profiles.FAST.fold_ids else rest) for k in profiles.DIAGNOSIS_BASE.fold_ids)
+
+
+SECTIONS = (
+    Section("paper", "6 s, random split, the paper's processing (`fast`'s windows)", (6, "random"), "",
+            _references(profiles.FAST.name, REFERENCE)),
+    Section("causal", "6 s, vehicle split, causal inputs (`fast-causal`'s windows)", (6, "vehicle"),
+            profiles.CAUSAL_SUFFIX, _references(profiles.FAST.name + profiles.CAUSAL_SUFFIX,
+                                               REFERENCE + profiles.CAUSAL_SUFFIX)),
+    Section("confirmation", "6 s, random split, the paper's processing, the claims protocol (every window)",
+            (6, "random"), profiles.CONFIRM_SUFFIX, tuple((k, profiles.CLAIMS.name) for k in profiles.CLAIMS.fold_ids)),
+)
+VARIANTS = tuple(name for name in profiles.DIAGNOSES if name != REFERENCE)
 
 
 def _results(name: str) -> Path:
     return profiles.default_dir("results", profiles.get_profile(name))
 
 
-def reference_runs(model: str, fold: int) -> tuple[str, RunSpec]:
-    """Where the reference run of ``model`` (``tmmoe``, ``lstm``) and ``fold`` lives: ``fast``'s fold 0, else
-    ``diag-reference``'s."""
-    prof = profiles.FAST.name if fold in profiles.FAST.fold_ids else REFERENCE
-    return prof, RunSpec("model", CELL[0], CELL[1], fold, model=model)
-
-
 class Screen:
     """The runs of the screen, each read and checked once."""
 
     def __init__(self, results: dict[str, Path] | None = None):
-        self.results = results or {}
+        """``results``: ``profile -> results directory``; given, the screen reads those profiles alone (the
+        others have no runs); ``None``: every profile's default directory."""
+        self.results = results
         self.preds: dict[str, RunPredictions] = {}
         self.read: dict[str, dict] = {}
 
+    def dir(self, prof: str) -> Path:
+        if self.results is None:
+            return _results(prof)
+        return Path(self.results[prof]) if prof in self.results else Path("/nonexistent/run/directory")
+
     def run(self, prof: str, spec: RunSpec) -> dict | None:
-        d = Path(self.results.get(prof) or _results(prof))
-        if not spec.path(d).is_file():
+        if not spec.path(self.dir(prof)).is_file():
             return None
-        preds = self.preds.setdefault(prof, RunPredictions(d))
+        preds = self.preds.setdefault(prof, RunPredictions(self.dir(prof)))
         got = preds.runs([spec], profiles.get_profile(prof))[spec.name]
         self.read[f"{prof}/{spec.name}"] = got
         return got
@@ -67,115 +126,238 @@ class Screen:
     def task(self, prof: str, spec: RunSpec, task: str):
         return self.preds[prof].task(spec, task)
 
+    def history(self, prof: str, spec: RunSpec) -> dict:
+        path = spec.files(self.dir(prof)).history
+        return json.loads(path.read_text()) if path.is_file() else {}
+
     def history_at(self, prof: str, spec: RunSpec, result: dict) -> dict:
-        """Training and validation task losses at the reported epoch."""
-        d = Path(self.results.get(prof) or _results(prof))
-        path = spec.files(d).history
-        if not path.is_file():
+        """Training and validation task losses, and the intention sigma^2, at the reported epoch."""
+        h = self.history(prof, spec)
+        if not h:
             return {}
-        h = json.loads(path.read_text())
         best = result.get("training", {}).get("best_epoch") or len(h.get("lon_loss", []))
         i = max(0, int(best) - 1)
-        return {f"{p}{k}": rounded(h[f"{p}{k}"][i]) for p in ("", "val_") for k in LOSS_KEYS if f"{p}{k}" in h}
+        out = {f"{p}{k}": rounded(h[f"{p}{k}"][i]) for p in ("", "val_") for k in LOSS_KEYS if f"{p}{k}" in h}
+        if h.get("sigma_intent"):
+            out["intent_sigma2"] = rounded(float(h["sigma_intent"][i]) ** 2)
+        return out
+
+    def wall(self, prof: str, spec: RunSpec) -> float:
+        path = spec.files(self.dir(prof)).timing
+        return float(json.loads(path.read_text()).get("wall_s", 0.0)) if path.is_file() else 0.0
 
 
-def frame(screen: Screen) -> pd.DataFrame:
-    """One row per variant (and the paper's TMMOE first): metrics, the paired lon difference to the LSTM,
-    the share of the gap closed, the losses at the reported epoch, epochs and wall time."""
-    folds = profiles.DIAGNOSIS_BASE.fold_ids
-    lstm = {k: reference_runs("lstm", k) for k in folds}
-    tmmoe = {k: reference_runs("tmmoe", k) for k in folds}
+def _rows(screen: Screen, section: Section) -> list[dict]:
+    """The section's rows: the paper's TMMOE first, then each variant."""
+    lstm = {k: section.reference("lstm", k) for k in section.folds}
+    tmmoe = {k: section.reference("tmmoe", k) for k in section.folds}
     gap = {}
-    for k in folds:
+    for k in section.folds:
         a, b = screen.run(*tmmoe[k]), screen.run(*lstm[k])
         if a and b:
             gap[k] = a["test"]["lon"]["rmse"] - b["test"]["lon"]["rmse"]
+    entries = [(PAPERS, tmmoe)] + [(name, {k: section.variant(name, k) for k in section.folds})
+                                   for name in VARIANTS]
     rows = []
-    entries = [("tmmoe (the paper's)", {k: tmmoe[k] for k in folds})] + [
-        (name, {k: (name, RunSpec("model", CELL[0], CELL[1], k, model="tmmoe")) for k in folds})
-        for name in profiles.DIAGNOSES if name != REFERENCE]
     for label, specs in entries:
         done = {k: ps for k, ps in specs.items() if screen.run(*ps) is not None and screen.run(*lstm[k]) is not None}
         results = {k: screen.run(*ps) for k, ps in done.items()}
-        row = {"variant": label, "what": profiles.DIAGNOSES[label].diagnosis if label in profiles.DIAGNOSES
-               else "the paper's TMMOE (fast)", "n": len(done)}
+        row = {"section": section.key, "variant": label, "n": len(done), "folds": " ".join(map(str, sorted(done))),
+               "what": profiles.DIAGNOSES[label].diagnosis if label in profiles.DIAGNOSES else
+               "the paper's TMMOE (the reference runs)"}
         for task, metric in claims.TASKS:
             vals = [r["test"][task][metric] for r in results.values()]
             row[f"{task}_{metric}"] = rounded(np.mean(vals)) if vals else None
             row[f"{task}_{metric}_sd"] = rounded(np.std(vals, ddof=1)) if len(vals) > 1 else None
         if done:
-            a = [screen.task(*done[k], "lon") for k in sorted(done)]
-            b = [screen.task(*lstm[k], "lon") for k in sorted(done)]
-            c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", label))
+            for task, prefix in (("lon", ""), ("lat", "lat_")):
+                a = [screen.task(*done[k], task) for k in sorted(done)]
+                b = [screen.task(*lstm[k], task) for k in sorted(done)]
+                c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, task))
+                row.update({f"{prefix}diff": rounded(c["diff"]), f"{prefix}lo": rounded(c["lo"]),
+                            f"{prefix}hi": rounded(c["hi"])})
             share = [1 - (results[k]["test"]["lon"]["rmse"] - screen.run(*lstm[k])["test"]["lon"]["rmse"]) / gap[k]
                      for k in sorted(done) if gap.get(k)]
             closes = float(np.mean(share)) if share else None
-            row.update(diff=rounded(c["diff"]), lo=rounded(c["lo"]), hi=rounded(c["hi"]),
-                       gap_closed=rounded(closes) if closes is not None else None,
-                       explains=("holds 0" if c["lo"] <= 0 <= c["hi"] else
+            row.update(gap_closed=rounded(closes) if closes is not None else None,
+                       explains=("holds 0" if row["lo"] <= 0 <= row["hi"] else
                                  "closes half" if closes is not None and closes >= 0.5 else "does not explain")
-                       if label != "tmmoe (the paper's)" else "",
-                       epochs=" ".join(str(r["training"]["epochs_run"]) for r in results.values()),
+                       if label != PAPERS else "",
+                       epochs=" ".join(str(results[k]["training"]["epochs_run"]) for k in sorted(done)),
                        **screen.history_at(*done[min(done)], results[min(done)]),
-                       wall_min=rounded(sum(_wall(screen, *done[k]) for k in done) / 60))
+                       wall_min=rounded(sum(screen.wall(*done[k]) for k in done) / 60))
         rows.append(row)
-    return pd.DataFrame(rows)
+    return rows
 
 
-def _wall(screen: Screen, prof: str, spec: RunSpec) -> float:
-    path = spec.files(Path(screen.results.get(prof) or _results(prof))).timing
-    return float(json.loads(path.read_text()).get("wall_s", 0.0)) if path.is_file() else 0.0
+def frame(screen: Screen) -> pd.DataFrame:
+    """One row per section and variant (the paper's TMMOE first in each): metrics, the paired lon and lat
+    differences to the LSTM, the share of the gap closed, the losses at the reported epoch, epochs and wall
+    time."""
+    return pd.DataFrame([row for section in SECTIONS for row in _rows(screen, section)])
 
 
-def markdown(f: pd.DataFrame, provenance: list[str]) -> str:
-    lines = ["# Why TMMOE loses to the LSTM longitudinally: the screen", "",
-             "Each variant is a diagnosis (docs/diagnosis.md), never the paper's TMMOE: `fast`'s windows, batch, "
-             "schedule and partition at 6 s on the random split, paired window by window with the `fast` LSTM of "
-             "the same fold. Lon difference: variant minus LSTM, with the two-level interval of docs/claims.md "
-             "(n = 1: the bootstrap over the test vehicles alone, marked). Gap closed: the share of the paper's "
-             "TMMOE's lon gap to the LSTM that the variant closes. Explains: the interval holds 0, or it closes "
-             "at least half of the gap. Losses at the reported epoch, fold 0 (normalised units): training / "
-             "validation. Every number is on the SUMO surrogate of Freeway B.", "",
-             "| Variant | n | Acc | Lon RMSE | Lat RMSE | Lon vs LSTM [95 %] | Gap closed | Explains | "
-             "Lon loss (train / val) | Intent loss (train / val) | Epochs | Wall (min) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in f.to_dict("records"):
+def _num(r: dict, key: str) -> float | None:
+    v = r.get(key)
+    return None if v is None or pd.isna(v) else float(v)
+
+
+def _table(rows: list[dict], train_hint: str) -> list[str]:
+    lines = ["| Variant | n | Acc | Lon RMSE | Lat RMSE | Lon vs LSTM [95 %] | Lat vs LSTM [95 %] | Gap closed | "
+             "Explains | Lon loss (train / val) | Intent loss (train / val) | Intent σ² | Epochs | Wall (min) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
         if not r["n"]:
-            lines.append(f"| `{r['variant']}`: {r['what']} | 0 | not yet computed (`make diagnosis-screen`) "
-                         "|  |  |  |  |  |  |  |  |  |")
+            lines.append(f"| `{r['variant']}`: {r['what']} | 0 | not yet computed (`{train_hint}`) "
+                         "|  |  |  |  |  |  |  |  |  |  |  |")
             continue
 
         def cell(key):
-            sd = r.get(f"{key}_sd")
-            return f"{r[key]:.4f}" + ("" if sd is None or pd.isna(sd) else f" ± {sd:.4f}")
+            sd = _num(r, f"{key}_sd")
+            return f"{r[key]:.4f}" + ("" if sd is None else f" ± {sd:.4f}")
+
+        def pair(prefix):
+            return f"{r[prefix + 'diff']:+.4f} [{r[prefix + 'lo']:+.4f}, {r[prefix + 'hi']:+.4f}]"
+
+        def fmt(key, spec=".4f"):
+            v = _num(r, key)
+            return "" if v is None else format(v, spec)
 
         mark = " (n = 1)" if r["n"] == 1 else ""
-        gap = "" if r.get("gap_closed") is None or pd.isna(r.get("gap_closed")) else f"{r['gap_closed'] * 100:.0f} %"
-        losses = [f"{r.get(k, float('nan')):.4f} / {r.get('val_' + k, float('nan')):.4f}" for k in ("lon_loss",
-                                                                                                 "intent_loss")]
-        lines.append(f"| `{r['variant']}`: {r['what']} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | "
-                     f"{cell('lat_rmse')} | {r['diff']:+.4f} [{r['lo']:+.4f}, {r['hi']:+.4f}]{mark} | {gap} | "
-                     f"{r['explains']} | {losses[0]} | {losses[1]} | {r['epochs']} | {r['wall_min']:.1f} |")
-    return "\n".join(lines + [""] + provenance + [""])
+        gap = "" if _num(r, "gap_closed") is None else f"{r['gap_closed'] * 100:.0f} %"
+        losses = [f"{fmt(k)} / {fmt('val_' + k)}" for k in ("lon_loss", "intent_loss")]
+        label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
+        lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
+                     f"{pair('')}{mark} | {pair('lat_')}{mark} | {gap} | {r['explains']} | {losses[0]} | "
+                     f"{losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {r['wall_min']:.1f} |")
+    return lines
 
 
-def make_screen(out_dir: str | Path | None = None, results: dict[str, Path] | None = None, quiet: bool = False) -> int:
-    """``out_dir/screen.{csv,md}`` from the screen's runs there are."""
+TRAIN_HINT = {"paper": "make diagnosis-screen", "causal": "make diagnosis-screen SCREEN_INPUTS=causal",
+              "confirmation": "make diagnosis-confirm CONFIRM=<variant>"}
+
+
+def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> str:
+    lines = ["# Why TMMOE loses to the LSTM longitudinally: the screen", "",
+             "Each variant is a diagnosis (docs/diagnosis.md), never the paper's TMMOE, paired window by window with "
+             "the LSTM of the same fold and test windows. Lon (lat) vs LSTM: variant minus LSTM RMSE in m, with the "
+             "two-level interval of docs/claims.md (n = 1: the bootstrap over the test vehicles alone, marked). Gap "
+             "closed: the share of the paper's TMMOE's lon gap to the LSTM, fold by fold, that the variant closes. "
+             "Explains: the lon interval holds 0, or the variant closes at least half of the gap. Losses and the "
+             "intention σ² at the reported epoch of the first fold done (normalised units): training / validation. "
+             "Every number is on the SUMO surrogate of Freeway B.", ""]
+    if answer_text:
+        lines += ["## The answer", "", answer_text, ""]
+    for section in SECTIONS:
+        rows = [r for r in f.to_dict("records") if r["section"] == section.key]
+        shown = rows if section.key == "paper" else [r for r in rows if r["n"] or r["variant"] == PAPERS]
+        lines += [f"## {section.title}", ""]
+        if not any(r["n"] for r in rows if r["variant"] != PAPERS):
+            lines += [f"No variant trained here yet (`{TRAIN_HINT[section.key]}`).", ""]
+            if not any(r["n"] for r in rows):
+                continue
+        lines += _table(shown, TRAIN_HINT[section.key]) + [""]
+    return "\n".join(lines + provenance + [""])
+
+
+def _best(rows: list[dict]) -> dict | None:
+    """The variant that explains most: on the most folds, then closing the largest share of the gap."""
+    cands = [r for r in rows if r["variant"] != PAPERS and r["n"] and r.get("explains") not in ("", None,
+                                                                                             "does not explain")]
+    return max(cands, key=lambda r: (r["n"], _num(r, "gap_closed") or 0.0), default=None)
+
+
+def decisive(f: pd.DataFrame) -> str | None:
+    """The name of the variant the answer rests on: the best of the confirmation, else of the paper's cell."""
+    for key in ("confirmation", "paper"):
+        best = _best([r for r in f.to_dict("records") if r["section"] == key])
+        if best:
+            return best["variant"]
+    return None
+
+
+def answer(f: pd.DataFrame) -> str:
+    """Two sentences from the page: which part of TMMOE costs the longitudinal error, with its number, and
+    whether the package's TMMOE is the paper's as written (the literal eq. 16)."""
+    rows = {(r["section"], r["variant"]): r for r in f.to_dict("records")}
+    ref = rows.get(("paper", PAPERS))
+    if not ref or not ref["n"]:
+        return ""
+    name = decisive(f)
+    where = "confirmation" if name and rows.get(("confirmation", name), {}).get("n") else "paper"
+    base = rows[(where, PAPERS)]
+    if name is None:
+        tried = [r for r in f.to_dict("records") if r["section"] == "paper" and r["variant"] != PAPERS and r["n"]]
+        first = (f"No variant screened so far ({len(tried)} of {len(VARIANTS)} at 6 s on the random split) "
+                 f"explains TMMOE's longitudinal gap to the LSTM ({ref['diff']:+.3f} m [{ref['lo']:+.3f}, "
+                 f"{ref['hi']:+.3f}], n = {ref['n']}): none holds 0 in its paired interval or closes half the gap.")
+    else:
+        r = rows[(where, name)]
+        protocol = "on every window (the claims protocol)" if where == "confirmation" else "on `fast`'s windows"
+        first = (f"On this data TMMOE's longitudinal gap to the LSTM at 6 s on the random split "
+                 f"({base['diff']:+.3f} m [{base['lo']:+.3f}, {base['hi']:+.3f}], n = {base['n']}, {protocol}) "
+                 f"is explained by {profiles.DIAGNOSES[name].diagnosis.split(') ', 1)[-1]} (`{name}`): "
+                 f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] against the LSTM, n = {r['n']}, "
+                 f"closing {r['gap_closed'] * 100:.0f} % of the gap.")
+    lit = rows.get(("paper", LITERAL))
+    if lit and lit["n"]:
+        second = (f"The literal eq. 16 (log σ trained at Adam's rate, `{LITERAL}`, the paper as written) gives "
+                  f"{lit['diff']:+.3f} m [{lit['lo']:+.3f}, {lit['hi']:+.3f}] against the LSTM (n = {lit['n']}) "
+                  f"where the package's eq. 16 gives {ref['diff']:+.3f} m: "
+                  + ("the package's choice (docs/deviations.md) is not what costs the longitudinal error."
+                     if lit["lo"] > 0 and (_num(lit, "gap_closed") or 0) < 0.5 else
+                     "the package's choice of eq. 16's rate (docs/deviations.md) is part of the longitudinal "
+                     "error."))
+    else:
+        second = f"The literal eq. 16 (`{LITERAL}`) is not yet screened."
+    return first + " " + second
+
+
+def make_screen(out_dir: str | Path | None = None, results: dict[str, Path] | None = None, quiet: bool = False,
+                figures_dir: str | Path | None = None) -> int:
+    """``out_dir/{screen.csv,screen.md,answer.md}`` from the screen's runs there are, and the loss curves of
+    TMMOE, the LSTM and the decisive variant (``figures_dir/loss_curves.{png,pdf}``)."""
+    from replication.plots import diagnosis as diagnosis_plot
+
     out_dir = Path(out_dir) if out_dir else config.ROOT / OUT_DIR
+    figures_dir = Path(figures_dir) if figures_dir else config.ROOT / FIGURES_DIR
     screen = Screen(results)
     f = frame(screen)
-    md = markdown(f, provenance_note(screen.read, versions.environment()))
+    text = answer(f)
+    provenance = provenance_note(screen.read, versions.environment())
+    md = markdown(f, provenance, text)
     io.write_csv(out_dir / "screen.csv", f)
     io.write_text(out_dir / "screen.md", md)
+    io.write_text(out_dir / "answer.md", "\n".join(
+        ["**Why TMMOE loses longitudinally** (docs/diagnosis.md, the screen): "
+         + (text or "not yet screened (`make diagnosis-screen`)."), ""] + provenance + [""]))
+    curves = loss_curves(screen, decisive(f))
+    if curves:
+        diagnosis_plot.save_curves(curves, figures_dir)
     if not quiet:
         print(md)
     return 0
 
 
+def loss_curves(screen: Screen, variant: str | None) -> dict[str, dict]:
+    """``label -> history`` of fold 0 at the paper's cell: the paper's TMMOE, the LSTM and ``variant``."""
+    section = SECTIONS[0]
+    fold = section.folds[0]
+    out = {}
+    for label, (prof, spec) in (("TMMOE (the paper's)", section.reference("tmmoe", fold)),
+                                ("LSTM", section.reference("lstm", fold)),
+                                *(((f"{variant} (diagnosis)", section.variant(variant, fold)),) if variant else ())):
+        h = screen.history(prof, spec)
+        if h:
+            out[label] = h
+    return out if len(out) >= 2 else {}
+
+
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out-dir", default=None, help=f"default: {OUT_DIR}")
+    parser.add_argument("--figures-dir", default=None, help=f"default: {FIGURES_DIR}")
     parser.add_argument("--quiet", action="store_true")
 
 
 def command(args: argparse.Namespace) -> int:
-    return make_screen(args.out_dir, quiet=args.quiet)
+    return make_screen(args.out_dir, quiet=args.quiet, figures_dir=args.figures_dir)

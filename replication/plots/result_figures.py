@@ -30,43 +30,51 @@ def _series(history: dict, key: str) -> np.ndarray:
 
 
 def fig10_convergence(result: Path):
-    """Paper Fig. 10: (a) the cumulative uncertainty-weighted loss (eq. 16) and
-    the three task losses per epoch on training and test data; (b) intention
-    accuracy per epoch. "In each epoch, the loss function is computed
-    independently for the test set." For a profile that evaluates the test
-    set only at the end (``fast``), the validation fold is drawn instead.
+    """Paper Fig. 10: (a) the cumulative uncertainty-weighted loss (eq. 16) and (b) the three task losses
+    per epoch on training and test data; (c) intention accuracy per epoch. "In each epoch, the loss
+    function is computed independently for the test set." For a profile that evaluates the test set only
+    at the end (``fast``), the validation fold is drawn instead.
+
+    The paper draws (a) and (b) on one linear axis. Here eq. 16's total has an axis of its own (symmetric
+    log: it is negative once a sigma falls below 1, and its validation value can climb by orders of
+    magnitude when a sigma^2 is small) and the task losses a log axis, so that every curve is readable.
 
     Args:
         result: result JSON of the TMMOE run (D = 6 s).
     """
     h = inputs.read_history(result)
     ep = _epochs(h)
-    fig, axes = style.figure(1, 2, width=10.0, height=3.4)
-    a, b = axes[0]
-    curves = [("loss", "cumulative loss (eq. 16)", style.TRUTH)] + \
-             [(f"{t}_loss", style.TASK_LABELS[t], c) for t, c in zip(TASKS, ("#4c72b0", "#dd8452", "#55a868"))]
-    for key, label, colour in curves:
-        a.plot(ep, _series(h, key), "-o", ms=3, color=colour, label=f"{label}, training")
+    fig, axes = style.figure(1, 3, width=12.0, height=3.4)
+    a, b, c = axes[0]
+
+    def draw(ax, key, label, colour, positive=False):
+        y = _series(h, key)
+        ax.plot(ep, np.where(y > 0, y, np.nan) if positive else y, "-o", ms=3, color=colour,
+                label=f"{label}, training")
         for prefix, name in (("test_", "test"), ("val_", "validation")):
             if f"{prefix}{key}" in h:  # the test set when the profile evaluates it every epoch
-                a.plot(ep, _series(h, f"{prefix}{key}"), "--s", ms=3, color=colour, mfc="none",
-                       label=f"{label}, {name}")
+                y = _series(h, f"{prefix}{key}")
+                ax.plot(ep, np.where(y > 0, y, np.nan) if positive else y, "--s", ms=3, color=colour,
+                        mfc="none", label=f"{label}, {name}")
                 break
-    a.set_xlabel("epoch")
-    a.set_ylabel("loss (standardised targets)")
-    style.panel_label(a, "a", "loss per epoch")
-    a.legend(ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.3))
-    b.plot(ep, _series(h, "intent_accuracy"), "-o", ms=3, color=style.TRUTH, label="training")
-    for prefix, name in (("test_", "test"), ("val_", "validation")):
-        if f"{prefix}intent_accuracy" in h:
-            b.plot(ep, _series(h, f"{prefix}intent_accuracy"), "--s", ms=3, color=style.PREDICTION, mfc="none",
-                   label=name)
-            break
-    b.set_xlabel("epoch")
-    b.set_ylabel("intention accuracy")
-    style.panel_label(b, "b", "intention accuracy per epoch")
-    b.legend(loc="best")
-    for ax in (a, b):
+
+    draw(a, "loss", "cumulative loss (eq. 16)", style.TRUTH)
+    a.set_yscale("symlog", linthresh=1.0)
+    a.set_ylabel("eq. 16 (symmetric log)")
+    style.panel_label(a, "a", "cumulative loss per epoch")
+    a.legend(loc="upper left")
+    for t, colour in zip(TASKS, ("#4c72b0", "#dd8452", "#55a868")):
+        draw(b, f"{t}_loss", style.TASK_LABELS[t], colour, positive=True)
+    b.set_yscale("log")
+    b.set_ylabel("task loss (standardised targets, log)")
+    style.panel_label(b, "b", "task losses per epoch")
+    b.legend(ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.2))
+    draw(c, "intent_accuracy", "intention accuracy", style.PREDICTION)
+    c.set_ylabel("intention accuracy")
+    style.panel_label(c, "c", "intention accuracy per epoch")
+    c.legend(loc="best")
+    for ax in (a, b, c):
+        ax.set_xlabel("epoch")
         ax.xaxis.get_major_locator().set_params(integer=True)
     fig.suptitle(f"TMMOE, {inputs.FIGURE_DURATION} s input ({Path(result).stem})", fontsize=9)
     fig.tight_layout()

@@ -51,6 +51,8 @@ EXTENSION_GOALS = ("results/extension/goal-summary.md", *(f"results/{p}/goal.md"
 """The extension's goal: its summary (README) and its pages (docs/extension.md), one per extension profile."""
 RECORD_PAGES = ("results/record/table1.md", "results/record/table2.md")
 """The record's Table 1 and Table 2 (docs/record.md): ``make table1`` and ``make table2`` with no PROFILE."""
+SCREEN_PAGES = ("results/diagnosis-screen/screen.md", "results/diagnosis-screen/answer.md")
+"""The diagnosis of TMMOE's longitudinal error (docs/diagnosis.md) and its answer (README): ``make diagnosis-page``."""
 RECORD_CODE = ("replication/experiments/record.py", "replication/scheduling/record.py")
 """The record's renderer and its cell list (which runs exist): the record's pages alone depend on them."""
 RECORD_GOALS = ("table1", "table2")
@@ -62,13 +64,13 @@ RUN_TABLES = ("results/table1.md", "results/horizons.md", "results/anticipation.
               "results/control/convergence.md", "results/diagnosis.md",
               "results/fast-causal/table1.md", "results/fast-causal/horizons.md",
               "results/fast-causal/anticipation.md", "results/fast-causal/diagnosis.md", "results/lookahead.md",
-              "results/claims/claims.md", *EXTENSION_GOALS, *EXTENSION_TABLES, *RECORD_PAGES)
+              "results/claims/claims.md", *EXTENSION_GOALS, *EXTENSION_TABLES, *RECORD_PAGES, *SCREEN_PAGES)
 """Generated sources made from trained runs: each names the commit of its runs."""
 PAGE_GOALS = {"claims.md": "claims-table", "goal.md": "extension-goal", "goal-summary.md": "extension-goal",
               "table2.md": "table2", "convergence.md": "control", "lookahead.md": "lookahead",
-              "diagnosis.md": "diagnosis"}
+              "diagnosis.md": "diagnosis", "screen.md": "diagnosis-page", "answer.md": "diagnosis-page"}
 """The make goal that writes a run table again, by its file name (``table1`` for Table 1's pages)."""
-PROFILE_FREE_GOALS = ("claims-table", "extension-goal", "control", "lookahead")
+PROFILE_FREE_GOALS = ("claims-table", "extension-goal", "control", "lookahead", "diagnosis-page")
 """Goals of :data:`PAGE_GOALS` that make their pages for a fixed set of profiles (no ``PROFILE=``)."""
 RESULT_CODE = ("replication", "setup.cfg", "pyproject.toml",
                ":(exclude)replication/plots", ":(exclude)replication/tools",
@@ -118,7 +120,7 @@ imports of its entry module in :data:`RUN_KIND_ENTRY`)."""
 OWN_RENDERER = {"results/claims/claims.md": "replication/experiments/claims.py",
                 **{goal: "replication/experiments/goal.py" for goal in EXTENSION_GOALS},
                 **{page: RECORD_CODE for page in RECORD_PAGES},
-                "results/diagnosis-screen/screen.md": "replication/experiments/screen.py"}
+                **{page: "replication/experiments/screen.py" for page in SCREEN_PAGES}}
 """Modules that render one table only (no run and no other table's rendering imports them): a change there
 is a change of that table's rendering alone."""
 RUN_KIND_ENTRY = {"model runs": "replication/experiments/run.py",
