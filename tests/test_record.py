@@ -245,7 +245,7 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     k = frame[frame.section == "confirmation"].set_index("variant")
     assert k.loc[screen.PAPERS, "n"] == 3 and k.loc["diag-fixed-sigma", "n"] == 3
     assert k.loc["diag-fixed-sigma", "gap_closed"] == pytest.approx(0.8, abs=1e-3)
-    assert screen.decisive(frame) == "diag-fixed-sigma"
+    assert screen.decisive(frame) == "diag-fixed-sigma" and set(screen.COSTS) == set(screen.VARIANTS)
     text = screen.answer(frame)
     assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
     assert "+0.020 m [" in text and "`diag-literal-eq16`" in text and "not what costs" in text

@@ -43,6 +43,15 @@ from replication.experiments.provenance import provenance_note
 from replication.scheduling.plan import RunSpec
 
 REFERENCE = "diag-reference"
+COSTS = {"diag-fixed-sigma": "eq. 16's learned weighting of the tasks (the sigmas fixed at 1 instead)",
+         "diag-bounded-sigma": "the intention's weight in eq. 16 (its sigma^2 bounded below instead)",
+         "diag-literal-eq16": "the package's rate for eq. 16's sigmas (the literal eq. 16 instead)",
+         "diag-regression-only": "the intention task trained beside the positions (TMMOE trained on the two "
+                                 "regression tasks alone instead)",
+         "diag-one-expert": "the twelve experts (one instead)",
+         "diag-no-tcn": "the TCN shared layer (the experts on the raw window instead)",
+         "diag-longer": "the training's length (three times longer instead)"}
+"""What a variant's explaining the gap says costs TMMOE its longitudinal error: the part it changes."""
 OUT_DIR = Path("results") / "diagnosis-screen"
 FIGURES_DIR = Path("figures") / "diagnosis-screen"
 LOSS_KEYS = ("intent_loss", "lon_loss", "lat_loss")
@@ -138,7 +147,7 @@ class Screen:
         best = result.get("training", {}).get("best_epoch") or len(h.get("lon_loss", []))
         i = max(0, int(best) - 1)
         out = {f"{p}{k}": rounded(h[f"{p}{k}"][i]) for p in ("", "val_") for k in LOSS_KEYS if f"{p}{k}" in h}
-        if h.get("sigma_intent"):
+        if h.get("sigma_intent") and "intent" in dict(profiles.get_profile(prof).loss_kwargs).get("tasks", ("intent",)):
             out["intent_sigma2"] = rounded(float(h["sigma_intent"][i]) ** 2)
         return out
 
@@ -294,11 +303,12 @@ def answer(f: pd.DataFrame) -> str:
     else:
         r = rows[(where, name)]
         protocol = "on every window (the claims protocol)" if where == "confirmation" else "on `fast`'s windows"
-        first = (f"On this data TMMOE's longitudinal gap to the LSTM at 6 s on the random split "
-                 f"({base['diff']:+.3f} m [{base['lo']:+.3f}, {base['hi']:+.3f}], n = {base['n']}, {protocol}) "
-                 f"is explained by {profiles.DIAGNOSES[name].diagnosis.split(') ', 1)[-1]} (`{name}`): "
-                 f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] against the LSTM, n = {r['n']}, "
-                 f"closing {r['gap_closed'] * 100:.0f} % of the gap.")
+        first = (f"On this data what costs TMMOE its longitudinal error is {COSTS[name]}, `{name}`: "
+                 f"TMMOE minus LSTM longitudinal RMSE at 6 s on the random split ({protocol}) goes from "
+                 f"{base['diff']:+.3f} m [{base['lo']:+.3f}, {base['hi']:+.3f}] (n = {base['n']}) to "
+                 f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] (n = {r['n']}), closing "
+                 f"{r['gap_closed'] * 100:.0f} % of the gap"
+                 + ("." if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)."))
     lit = rows.get(("paper", LITERAL))
     if lit and lit["n"]:
         second = (f"The literal eq. 16 (log σ trained at Adam's rate, `{LITERAL}`, the paper as written) gives "
