@@ -358,6 +358,9 @@ def loss_curves(screen: Screen, variant: str | None) -> dict[str, dict]:
                                 ("LSTM", section.reference("lstm", fold)),
                                 *(((f"{variant} (diagnosis)", section.variant(variant, fold)),) if variant else ())):
         h = screen.history(prof, spec)
+        if h and "intent" not in dict(profiles.get_profile(prof).loss_kwargs).get("tasks", ("intent",)):
+            # trained without the intention: its intention head and sigma are untrained, not drawn
+            h = {k: v for k, v in h.items() if k not in ("intent_loss", "val_intent_loss", "sigma_intent")}
         if h:
             out[label] = h
     return out if len(out) >= 2 else {}

@@ -43,7 +43,7 @@ def figure(curves: dict[str, dict]):
         ax.set_xlabel("epoch")
         ax.xaxis.get_major_locator().set_params(integer=True)
         style.panel_label(ax, letter, title)
-    axes[0][0].legend(loc="lower left", fontsize=6.5)
+    axes[0][1].legend(loc="upper right", fontsize=6.5)     # the longitudinal panel holds every curve
     fig.suptitle("loss per task, fold 0, D = 6 s, random split (`fast`): training solid, validation dashed",
                  fontsize=9)
     fig.tight_layout()
