@@ -8,6 +8,7 @@ import json
 import subprocess
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from protocol_fixtures import make_data_dir, write_fake_data, write_fake_runs
@@ -225,7 +226,8 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     fake("fast", profiles.FAST, lambda s: 1.3 if s.model == "tmmoe" else 1.0)
     fake("fast-causal", profiles.get_profile("fast-causal"), lambda s: 1.6 if s.model == "tmmoe" else 1.4)
     fake("claims", profiles.CLAIMS, lambda s: 1.1 if s.model == "tmmoe" else 1.0)
-    for name, lon in (("diag-fixed-sigma", 1.05), ("diag-one-expert", 1.3), ("diag-literal-eq16", 1.35)):
+    for name, lon in (("diag-fixed-sigma", 1.05), ("diag-one-expert", 1.3), ("diag-literal-eq16", 1.35),
+                      ("diag-regression-only", 1.25)):
         fake(name, profiles.DIAGNOSES[name], lambda s, lon=lon: lon, keep_folds=(0,))   # the first pass: fold 0
     fake("diag-fixed-sigma-causal", profiles.get_profile("diag-fixed-sigma-causal"), lambda s: 1.45, (0,))
     fake("diag-fixed-sigma-claims", profiles.CONFIRMATIONS["diag-fixed-sigma-claims"], lambda s: 1.02)
@@ -238,6 +240,8 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert fixed.gap_closed == pytest.approx(1 - 0.05 / 0.3, abs=1e-3) and fixed.explains == "closes half"
     assert f.loc["diag-one-expert", "explains"] == "does not explain" and f.loc["diag-one-expert", "gap_closed"] == 0
     assert f.loc["diag-no-tcn", "n"] == 0
+    # trained without the intention: its untrained intention head is no accuracy
+    assert pd.isna(f.loc["diag-regression-only", "intent_acc"]) and f.loc["diag-regression-only", "n"] == 1
     # the causal vehicle-split cell pairs the twin with fast-causal's LSTM; the confirmation with the claims LSTM
     c = frame[frame.section == "causal"].set_index("variant")
     assert c.loc["diag-fixed-sigma", "n"] == 1 and c.loc["diag-fixed-sigma", "diff"] == pytest.approx(0.05, abs=1e-4)
@@ -250,6 +254,8 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
     assert "+0.020 m [" in text and "`diag-literal-eq16`" in text and "not what costs" in text
     md = screen.markdown(frame, ["Made from fakes."], text)
+    assert "| `diag-regression-only`: (d) TMMOE on the two regression tasks only (eq. 16 without the intention) | 1 | " \
+           "not trained |" in md
     assert "(n = 1)" in md and "not yet computed (`make diagnosis-screen`)" in md and "never the paper's TMMOE" in md
     assert md.count("## 6 s") == 3 and "## The answer" in md
     # nothing screened yet: the answer says so, and names no variant

@@ -174,8 +174,10 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
         row = {"section": section.key, "variant": label, "n": len(done), "folds": " ".join(map(str, sorted(done))),
                "what": profiles.DIAGNOSES[label].diagnosis if label in profiles.DIAGNOSES else
                "the paper's TMMOE (the reference runs)"}
+        trained = dict(profiles.get_profile(specs[section.folds[0]][0]).loss_kwargs).get("tasks",
+                                                                                   ("intent", "lon", "lat"))
         for task, metric in claims.TASKS:
-            vals = [r["test"][task][metric] for r in results.values()]
+            vals = [r["test"][task][metric] for r in results.values()] if task in trained else []
             row[f"{task}_{metric}"] = rounded(np.mean(vals)) if vals else None
             row[f"{task}_{metric}_sd"] = rounded(np.std(vals, ddof=1)) if len(vals) > 1 else None
         if done:
@@ -222,6 +224,8 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
             continue
 
         def cell(key):
+            if _num(r, key) is None:
+                return "not trained"
             sd = _num(r, f"{key}_sd")
             return f"{r[key]:.4f}" + ("" if sd is None else f" ± {sd:.4f}")
 
