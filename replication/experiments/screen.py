@@ -316,8 +316,9 @@ def answer(f: pd.DataFrame) -> str:
     lit = rows.get(("paper", LITERAL))
     if lit and lit["n"]:
         second = (f"The literal eq. 16 (log σ trained at Adam's rate, `{LITERAL}`, the paper as written) gives "
-                  f"{lit['diff']:+.3f} m [{lit['lo']:+.3f}, {lit['hi']:+.3f}] against the LSTM (n = {lit['n']}) "
-                  f"where the package's eq. 16 gives {ref['diff']:+.3f} m: "
+                  f"{lit['diff']:+.3f} m [{lit['lo']:+.3f}, {lit['hi']:+.3f}] against the LSTM (n = {lit['n']}), "
+                  f"closing {(_num(lit, 'gap_closed') or 0) * 100:.0f} % of the package's TMMOE's gap on the same "
+                  f"fold{'s' if lit['n'] > 1 else ''}: "
                   + ("the package's choice (docs/deviations.md) is not what costs the longitudinal error."
                      if lit["lo"] > 0 and (_num(lit, "gap_closed") or 0) < 0.5 else
                      "the package's choice of eq. 16's rate (docs/deviations.md) is part of the longitudinal "
