@@ -258,6 +258,12 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
            "not trained |" in md
     assert "(n = 1)" in md and "not yet computed (`make diagnosis-screen`)" in md and "never the paper's TMMOE" in md
     assert md.count("## 6 s") == 3 and "## The answer" in md
+    # a confirmation on fewer than three folds is reported beside the screen's answer, not as it
+    partial = frame[~((frame.section == "confirmation") & (frame.variant == "diag-fixed-sigma"))].copy()
+    row = frame[(frame.section == "confirmation") & (frame.variant == "diag-fixed-sigma")].iloc[0].to_dict()
+    partial = pd.concat([partial, pd.DataFrame([{**row, "n": 1}])], ignore_index=True)
+    text = screen.answer(partial)
+    assert "(n = 1), closing 83 % of the gap (so far on 1 of 3 folds" in text and "so far: +0.020 m" in text
     # nothing screened yet: the answer says so, and names no variant
     bare = screen.frame(screen.Screen({"fast": results["fast"]}))
     assert screen.decisive(bare) is None and screen.answer(bare).startswith("No variant screened so far (0 of 7")

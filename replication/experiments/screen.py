@@ -282,8 +282,8 @@ def _best(rows: list[dict]) -> dict | None:
 
 def decisive(f: pd.DataFrame) -> str | None:
     """The name of the variant the answer rests on: the best of the confirmation, else of the paper's cell."""
-    for key in ("confirmation", "paper"):
-        best = _best([r for r in f.to_dict("records") if r["section"] == key])
+    for key in ("confirmation", "paper"):        # the confirmation once it holds its three folds
+        best = _best([r for r in f.to_dict("records") if r["section"] == key and (key == "paper" or r["n"] >= 3)])
         if best:
             return best["variant"]
     return None
@@ -297,7 +297,8 @@ def answer(f: pd.DataFrame) -> str:
     if not ref or not ref["n"]:
         return ""
     name = decisive(f)
-    where = "confirmation" if name and rows.get(("confirmation", name), {}).get("n") else "paper"
+    confirmed = rows.get(("confirmation", name), {}) if name else {}
+    where = "confirmation" if confirmed.get("n", 0) >= 3 else "paper"
     base = rows[(where, PAPERS)]
     if name is None:
         tried = [r for r in f.to_dict("records") if r["section"] == "paper" and r["variant"] != PAPERS and r["n"]]
@@ -313,6 +314,13 @@ def answer(f: pd.DataFrame) -> str:
                  f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] (n = {r['n']}), closing "
                  f"{r['gap_closed'] * 100:.0f} % of the gap"
                  + ("." if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)."))
+        if where == "paper" and confirmed.get("n"):
+            first += (f" On every window (the claims protocol) so far: {confirmed['diff']:+.3f} m "
+                      f"[{confirmed['lo']:+.3f}, {confirmed['hi']:+.3f}] on {confirmed['n']} of 3 folds, closing "
+                      f"{(_num(confirmed, 'gap_closed') or 0) * 100:.0f} % of the gap on the same folds.")
+        elif where == "paper":
+            first += (f" Its confirmation on every window (`make diagnosis-confirm CONFIRM={name}`) is not yet "
+                      "run.")
     lit = rows.get(("paper", LITERAL))
     if lit and lit["n"]:
         second = (f"The literal eq. 16 (log σ trained at Adam's rate, `{LITERAL}`, the paper as written) gives "
