@@ -481,10 +481,12 @@ diagnosis-confirm: $(STAMP) ## a variant on the claims protocol, 3 folds, stored
 	@$(call SCREEN_RUN,$(CONFIRM)$(CONFIRM_SUFFIX),0 1 2,tmmoe,6s_random)
 	@$(MAKE) --no-print-directory diagnosis-page
 
-diagnosis-page: $(STAMP) ## the diagnosis page from the stored and finished runs, trains nothing -> results/diagnosis-screen/
+diagnosis-page: $(STAMP) ## the diagnosis page from the stored and finished runs, trains nothing -> results/diagnosis-screen/, its curves -> docs/gallery/
 	@$(MAKE) --no-print-directory $(DATA_DIR)/.done
 	@$(foreach p,$(SCREEN_STORED),$(call STORE_RESTORE,$(p)) >/dev/null &&) true
 	$(TMMOE) screen --quiet
+	@if [ -f figures/diagnosis-screen/loss_curves.png ]; then \
+	  cp figures/diagnosis-screen/loss_curves.png docs/gallery/diagnosis_loss_curves.png; fi
 	@cat results/diagnosis-screen/screen.md
 
 .PHONY: plan
@@ -532,8 +534,6 @@ gallery: ## copy the PNGs of `make figures` (fast profile) into docs/gallery/, t
 	@test "$(PROFILE)" = fast || { echo "the gallery shows the fast profile: make gallery PROFILE=fast" >&2; exit 2; }
 	@$(PARALLEL); $(MAKE) --no-print-directory $$par $(FIGURE_FILES)
 	cp $(filter %.png,$(FIGURE_FILES)) docs/gallery/
-	@if [ -f figures/diagnosis-screen/loss_curves.png ]; then \
-	  cp figures/diagnosis-screen/loss_curves.png docs/gallery/diagnosis_loss_curves.png; fi
 
 # ---------------------------------------------------------------- README
 .PHONY: fresh-clone lint
