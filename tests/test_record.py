@@ -252,6 +252,7 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert screen.decisive(frame) == "diag-fixed-sigma" and set(screen.COSTS) == set(screen.VARIANTS)
     text = screen.answer(frame)
     assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
+    assert "; so does" not in text          # no other variant explains the gap in the fakes
     assert "+0.020 m [" in text and "`diag-literal-eq16`" in text and "not what costs" in text
     md = screen.markdown(frame, ["Made from fakes."], text)
     assert "| `diag-regression-only`: (d) TMMOE on the two regression tasks only (eq. 16 without the intention) | 1 | " \
@@ -264,6 +265,10 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     partial = pd.concat([partial, pd.DataFrame([{**row, "n": 1}])], ignore_index=True)
     text = screen.answer(partial)
     assert "(n = 1), closing 83 % of the gap (so far on 1 of 3 folds" in text and "so far: +0.020 m" in text
+    other = partial.copy()
+    other.loc[(other.section == "paper") & (other.variant == "diag-one-expert"), ["explains", "gap_closed"]] = \
+        ["holds 0", 0.6]
+    assert "; so does the twelve experts (one instead), `diag-one-expert`: +0.300 m" in screen.answer(other)
     # nothing screened yet: the answer says so, and names no variant
     bare = screen.frame(screen.Screen({"fast": results["fast"]}))
     assert screen.decisive(bare) is None and screen.answer(bare).startswith("No variant screened so far (0 of 7")

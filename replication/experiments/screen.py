@@ -313,7 +313,12 @@ def answer(f: pd.DataFrame) -> str:
                  f"{base['diff']:+.3f} m [{base['lo']:+.3f}, {base['hi']:+.3f}] (n = {base['n']}) to "
                  f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] (n = {r['n']}), closing "
                  f"{r['gap_closed'] * 100:.0f} % of the gap"
-                 + ("." if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)."))
+                 + ("" if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)"))
+        others = [o for o in f.to_dict("records") if o["section"] == "paper" and o["variant"] not in (PAPERS, name)
+                  and o["n"] and o.get("explains") not in ("", None, "does not explain")]
+        first += "".join(f"; so does {COSTS[o['variant']]}, `{o['variant']}`: {o['diff']:+.3f} m [{o['lo']:+.3f}, "
+                         f"{o['hi']:+.3f}] (n = {o['n']}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
+                         for o in others) + "."
         if where == "paper" and confirmed.get("n"):
             first += (f" On every window (the claims protocol) so far: {confirmed['diff']:+.3f} m "
                       f"[{confirmed['lo']:+.3f}, {confirmed['hi']:+.3f}] on {confirmed['n']} of 3 folds, closing "
