@@ -105,6 +105,15 @@ SECTIONS = (
 VARIANTS = tuple(name for name in profiles.DIAGNOSES if name != REFERENCE)
 
 
+def trained_tasks(prof: str) -> tuple[str, ...]:
+    """The tasks eq. 16 trains in profile ``prof``'s runs (a diagnosis may leave the intention out)."""
+    return tuple(dict(profiles.get_profile(prof).loss_kwargs).get("tasks", ("intent", "lon", "lat")))
+
+
+def _explains(row: dict) -> bool:
+    return row["variant"] != PAPERS and bool(row["n"]) and row.get("explains") not in ("", None, "does not explain")
+
+
 def _results(name: str) -> Path:
     return profiles.default_dir("results", profiles.get_profile(name))
 
@@ -147,7 +156,7 @@ class Screen:
         best = result.get("training", {}).get("best_epoch") or len(h.get("lon_loss", []))
         i = max(0, int(best) - 1)
         out = {f"{p}{k}": rounded(h[f"{p}{k}"][i]) for p in ("", "val_") for k in LOSS_KEYS if f"{p}{k}" in h}
-        if h.get("sigma_intent") and "intent" in dict(profiles.get_profile(prof).loss_kwargs).get("tasks", ("intent",)):
+        if h.get("sigma_intent") and "intent" in trained_tasks(prof):
             out["intent_sigma2"] = rounded(float(h["sigma_intent"][i]) ** 2)
         return out
 
@@ -174,8 +183,7 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
         row = {"section": section.key, "variant": label, "n": len(done), "folds": " ".join(map(str, sorted(done))),
                "what": profiles.DIAGNOSES[label].diagnosis if label in profiles.DIAGNOSES else
                "the paper's TMMOE (the reference runs)"}
-        trained = dict(profiles.get_profile(specs[section.folds[0]][0]).loss_kwargs).get("tasks",
-                                                                                   ("intent", "lon", "lat"))
+        trained = trained_tasks(specs[section.folds[0]][0])
         for task, metric in claims.TASKS:
             vals = [r["test"][task][metric] for r in results.values()] if task in trained else []
             row[f"{task}_{metric}"] = rounded(np.mean(vals)) if vals else None
@@ -275,8 +283,7 @@ def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> s
 
 def _best(rows: list[dict]) -> dict | None:
     """The variant that explains most: on the most folds, then closing the largest share of the gap."""
-    cands = [r for r in rows if r["variant"] != PAPERS and r["n"] and r.get("explains") not in ("", None,
-                                                                                             "does not explain")]
+    cands = [r for r in rows if _explains(r)]
     return max(cands, key=lambda r: (r["n"], _num(r, "gap_closed") or 0.0), default=None)
 
 
@@ -314,8 +321,7 @@ def answer(f: pd.DataFrame) -> str:
                  f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] (n = {r['n']}), closing "
                  f"{r['gap_closed'] * 100:.0f} % of the gap"
                  + ("" if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)"))
-        others = [o for o in f.to_dict("records") if o["section"] == "paper" and o["variant"] not in (PAPERS, name)
-                  and o["n"] and o.get("explains") not in ("", None, "does not explain")]
+        others = [o for o in f.to_dict("records") if o["section"] == "paper" and o["variant"] != name and _explains(o)]
         first += "".join(f"; so does {COSTS[o['variant']]}, `{o['variant']}`: {o['diff']:+.3f} m [{o['lo']:+.3f}, "
                          f"{o['hi']:+.3f}] (n = {o['n']}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
                          for o in others) + "."
@@ -376,7 +382,7 @@ def loss_curves(screen: Screen, variant: str | None) -> dict[str, dict]:
                                 ("LSTM", section.reference("lstm", fold)),
                                 *(((f"{variant} (diagnosis)", section.variant(variant, fold)),) if variant else ())):
         h = screen.history(prof, spec)
-        if h and "intent" not in dict(profiles.get_profile(prof).loss_kwargs).get("tasks", ("intent",)):
+        if h and "intent" not in trained_tasks(prof):
             # trained without the intention: its intention head and sigma are untrained, not drawn
             h = {k: v for k, v in h.items() if k not in ("intent_loss", "val_intent_loss", "sigma_intent")}
         if h:
