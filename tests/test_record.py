@@ -238,7 +238,12 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     fixed = f.loc["diag-fixed-sigma"]
     assert fixed.n == 1 and fixed["diff"] == pytest.approx(0.05, abs=1e-4) and fixed.lat_diff == pytest.approx(0)
     assert fixed.gap_closed == pytest.approx(1 - 0.05 / 0.3, abs=1e-3) and fixed.explains == "closes half"
-    assert f.loc["diag-one-expert", "explains"] == "does not explain" and f.loc["diag-one-expert", "gap_closed"] == 0
+    assert f.loc["diag-one-expert", "explains"] == "does not move" and f.loc["diag-one-expert", "gap_closed"] == 0
+    # against the paper's TMMOE on the same windows: level (one expert) does not move the gap, worse moves it
+    assert f.loc["diag-one-expert", "tmmoe_diff"] == pytest.approx(0, abs=1e-4)
+    lit = f.loc["diag-literal-eq16"]
+    assert lit.tmmoe_diff == pytest.approx(0.05, abs=1e-4) and lit.tmmoe_lo > 0
+    assert lit.explains == "moves, does not explain" and pd.isna(f.loc[screen.PAPERS, "tmmoe_diff"])
     assert f.loc["diag-no-tcn", "n"] == 0
     # trained without the intention: its untrained intention head is no accuracy
     assert pd.isna(f.loc["diag-regression-only", "intent_acc"]) and f.loc["diag-regression-only", "n"] == 1
@@ -258,6 +263,7 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert "| `diag-regression-only`: (d) TMMOE on the two regression tasks only (eq. 16 without the intention) | 1 | " \
            "not trained |" in md
     assert "(n = 1)" in md and "not yet computed (`make diagnosis-screen`)" in md and "never the paper's TMMOE" in md
+    assert "| moves, does not explain; n = 3 wanted |" in md and "| does not move |" in md
     assert md.count("## 6 s") == 3 and "## The answer" in md
     # a confirmation on fewer than three folds is reported beside the screen's answer, not as it
     partial = frame[~((frame.section == "confirmation") & (frame.variant == "diag-fixed-sigma"))].copy()
@@ -272,6 +278,20 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     # nothing screened yet: the answer says so, and names no variant
     bare = screen.frame(screen.Screen({"fast": results["fast"]}))
     assert screen.decisive(bare) is None and screen.answer(bare).startswith("No variant screened so far (0 of 7")
+
+
+def test_a_variant_explains_the_gap_where_its_interval_holds_0_or_it_closes_half_else_it_may_move_it():
+    from replication.experiments import screen
+
+    assert screen.verdict(-0.01, 0.02, 0.9, moves=True) == "holds 0"
+    assert screen.verdict(0.01, 0.05, 0.5, moves=True) == "closes half"
+    assert screen.verdict(0.01, 0.05, 0.49, moves=True) == "moves, does not explain"
+    assert screen.verdict(0.01, 0.05, -0.4, moves=True) == "moves, does not explain"     # worse moves it too
+    assert screen.verdict(0.01, 0.05, None, moves=False) == "does not move"
+    row = {"variant": "diag-one-expert", "n": 1, "explains": "moves, does not explain", "tmmoe_lo": 0.02,
+           "tmmoe_hi": 0.1}
+    assert screen.wanted(row) == "; n = 3 wanted" and screen.wanted({**row, "n": 3}) == ""
+    assert screen.wanted({**row, "tmmoe_lo": -0.02, "explains": "does not move"}) == ""
 
 
 def test_the_screen_writes_its_page_answer_and_curves(tmp_path):

@@ -18,7 +18,9 @@ closes, its training and validation losses and its intention sigma^2 at the repo
 and wall time.
 
 A variant **explains** the gap where its paired lon difference to the LSTM holds 0, or where it closes at
-least half of the paper's TMMOE's gap (``closes half``); else ``does not explain``. The answer
+least half of the paper's TMMOE's gap (``closes half``); else it **moves** it where its paired lon difference
+to the paper's TMMOE excludes 0 (either way: ``moves, does not explain``), or ``does not move``. Those that
+move or explain it are screened on three folds, the rest on fold 0 (:func:`verdict`). The answer
 (:func:`answer`, ``answer.md``) names the variant that explains most on the most folds, and says what the
 literal eq. 16 does.
 
@@ -110,8 +112,30 @@ def trained_tasks(prof: str) -> tuple[str, ...]:
     return tuple(dict(profiles.get_profile(prof).loss_kwargs).get("tasks", ("intent", "lon", "lat")))
 
 
+EXPLAINING = ("holds 0", "closes half")
+"""The verdicts of a variant that explains the gap; the others are ``moves, does not explain`` and ``does not
+move`` (:func:`verdict`)."""
+
+
+def verdict(lo: float, hi: float, closes: float | None, moves: bool) -> str:
+    """Whether a variant explains the gap: its paired lon interval to the LSTM (``lo``, ``hi``) holds 0, or it
+    closes at least half of the paper's TMMOE's gap; else whether it moves it (its interval to the paper's
+    TMMOE excludes 0)."""
+    if lo <= 0 <= hi:
+        return EXPLAINING[0]
+    if closes is not None and closes >= 0.5:
+        return EXPLAINING[1]
+    return "moves, does not explain" if moves else "does not move"
+
+
 def _explains(row: dict) -> bool:
-    return row["variant"] != PAPERS and bool(row["n"]) and row.get("explains") not in ("", None, "does not explain")
+    return row["variant"] != PAPERS and bool(row["n"]) and row.get("explains") in EXPLAINING
+
+
+def _moves(row: dict) -> bool:
+    """The variant's lon interval to the paper's TMMOE excludes 0: it moves the gap, either way."""
+    lo, hi = _num(row, "tmmoe_lo"), _num(row, "tmmoe_hi")
+    return lo is not None and hi is not None and not lo <= 0 <= hi
 
 
 def _results(name: str) -> Path:
@@ -195,13 +219,17 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
                 c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, task))
                 row.update({f"{prefix}diff": rounded(c["diff"]), f"{prefix}lo": rounded(c["lo"]),
                             f"{prefix}hi": rounded(c["hi"])})
+            paired = sorted(k for k in done if k in gap)           # the folds the paper's TMMOE has too
+            if label != PAPERS and paired:
+                a = [screen.task(*done[k], "lon") for k in paired]
+                b = [screen.task(*tmmoe[k], "lon") for k in paired]
+                c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, "tmmoe"))
+                row.update(tmmoe_diff=rounded(c["diff"]), tmmoe_lo=rounded(c["lo"]), tmmoe_hi=rounded(c["hi"]))
             share = [1 - (results[k]["test"]["lon"]["rmse"] - screen.run(*lstm[k])["test"]["lon"]["rmse"]) / gap[k]
                      for k in sorted(done) if gap.get(k)]
             closes = float(np.mean(share)) if share else None
             row.update(gap_closed=rounded(closes) if closes is not None else None,
-                       explains=("holds 0" if row["lo"] <= 0 <= row["hi"] else
-                                 "closes half" if closes is not None and closes >= 0.5 else "does not explain")
-                       if label != PAPERS else "",
+                       explains=verdict(row["lo"], row["hi"], closes, _moves(row)) if label != PAPERS else "",
                        epochs=" ".join(str(results[k]["training"]["epochs_run"]) for k in sorted(done)),
                        **screen.history_at(*done[min(done)], results[min(done)]),
                        wall_min=rounded(sum(screen.wall(*done[k]) for k in done) / 60))
@@ -222,14 +250,17 @@ def _num(r: dict, key: str) -> float | None:
 
 
 def _table(rows: list[dict], train_hint: str) -> list[str]:
-    lines = ["| Variant | n | Acc | Lon RMSE | Lat RMSE | Lon vs LSTM [95 %] | Lat vs LSTM [95 %] | Gap closed | "
-             "Explains | Lon loss (train / val) | Intent loss (train / val) | Intent σ² | Epochs | Wall (min) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| Variant | n | Acc | Lon RMSE | Lat RMSE | Lon vs LSTM [95 %] | Lat vs LSTM [95 %] | Lon vs TMMOE [95 %] | "
+             "Gap closed | Explains | Lon loss (train / val) | Intent loss (train / val) | Intent σ² | Epochs | "
+             "Wall (min) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if not r["n"]:
             lines.append(f"| `{r['variant']}`: {r['what']} | 0 | not yet computed (`{train_hint}`) "
-                         "|  |  |  |  |  |  |  |  |  |  |  |")
+                         "|  |  |  |  |  |  |  |  |  |  |  |  |")
             continue
+
+        mark = " (n = 1)" if r["n"] == 1 else ""
 
         def cell(key):
             if _num(r, key) is None:
@@ -238,20 +269,28 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
             return f"{r[key]:.4f}" + ("" if sd is None else f" ± {sd:.4f}")
 
         def pair(prefix):
-            return f"{r[prefix + 'diff']:+.4f} [{r[prefix + 'lo']:+.4f}, {r[prefix + 'hi']:+.4f}]"
+            if _num(r, prefix + "diff") is None:
+                return ""
+            return f"{r[prefix + 'diff']:+.4f} [{r[prefix + 'lo']:+.4f}, {r[prefix + 'hi']:+.4f}]{mark}"
 
         def fmt(key, spec=".4f"):
             v = _num(r, key)
             return "" if v is None else format(v, spec)
 
-        mark = " (n = 1)" if r["n"] == 1 else ""
         gap = "" if _num(r, "gap_closed") is None else f"{r['gap_closed'] * 100:.0f} %"
         losses = [f"{fmt(k)} / {fmt('val_' + k)}" for k in ("lon_loss", "intent_loss")]
         label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
         lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
-                     f"{pair('')}{mark} | {pair('lat_')}{mark} | {gap} | {r['explains']} | {losses[0]} | "
+                     f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {r['explains']}{wanted(r)} | "
+                     f"{losses[0]} | "
                      f"{losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {r['wall_min']:.1f} |")
     return lines
+
+
+def wanted(r: dict) -> str:
+    """`` n = 3 wanted`` on a variant that moves or explains the gap on fewer than three folds."""
+    folds = len(profiles.DIAGNOSIS_BASE.fold_ids)
+    return f"; n = {folds} wanted" if r["n"] < folds and (_moves(r) or _explains(r)) else ""
 
 
 TRAIN_HINT = {"paper": "make diagnosis-screen", "causal": "make diagnosis-screen SCREEN_INPUTS=causal",
@@ -264,7 +303,10 @@ def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> s
              "the LSTM of the same fold and test windows. Lon (lat) vs LSTM: variant minus LSTM RMSE in m, with the "
              "two-level interval of docs/claims.md (n = 1: the bootstrap over the test vehicles alone, marked). Gap "
              "closed: the share of the paper's TMMOE's lon gap to the LSTM, fold by fold, that the variant closes. "
-             "Explains: the lon interval holds 0, or the variant closes at least half of the gap. Losses and the "
+             "Explains: the lon interval holds 0, or the variant closes at least half of the gap. Lon vs TMMOE: "
+             "variant minus the paper's TMMOE on the same folds and windows; a variant whose interval there "
+             "excludes 0 moves the gap (either way) and is screened on three folds, the rest stay at n = 1 (marked; "
+             "`n = 3 wanted` where a mover has fewer). Losses and the "
              "intention σ² at the reported epoch of the first fold done (normalised units): training / validation. "
              "Every number is on the SUMO surrogate of Freeway B.", ""]
     if answer_text:
