@@ -258,6 +258,18 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     text = screen.answer(frame)
     assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
     assert "; so does" not in text          # no other variant explains the gap in the fakes
+    # beside a confirmed answer: another confirmed variant with its own numbers, one screened only with fast's
+    two = frame.copy()
+    two.loc[(two.section == "confirmation") & (two.variant == "diag-one-expert"),
+            ["n", "explains", "gap_closed", "diff", "lo", "hi"]] = [3, "closes half", 0.7, 0.03, 0.01, 0.05]
+    two.loc[(two.section == "paper") & (two.variant == "diag-one-expert"), ["explains", "gap_closed"]] = \
+        ["closes half", 0.6]
+    two.loc[(two.section == "paper") & (two.variant == "diag-literal-eq16"), ["explains", "gap_closed"]] = \
+        ["closes half", 0.55]
+    both = screen.answer(two)
+    assert "; so does the twelve experts (one instead), `diag-one-expert`: +0.030 m [+0.010, +0.050] (n = 3), " \
+           "closing 70 %" in both and both.count("`diag-one-expert`") == 1
+    assert "`diag-literal-eq16`: +0.350 m" in both and "(n = 1, on `fast`'s windows), closing 55 %" in both
     assert "+0.020 m [" in text and "`diag-literal-eq16`" in text and "not what costs" in text
     md = screen.markdown(frame, ["Made from fakes."], text)
     assert "| `diag-regression-only`: (d) TMMOE on the two regression tasks only (eq. 16 without the intention) | 1 | " \

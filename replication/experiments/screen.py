@@ -338,6 +338,17 @@ def decisive(f: pd.DataFrame) -> str | None:
     return None
 
 
+def _others(f: pd.DataFrame, name: str, where: str) -> list[tuple[dict, str]]:
+    """The other variants that explain the gap, each with where its numbers are from: beside a confirmed
+    answer, those confirmed too, then those of the paper's cell alone (``on `fast`'s windows``)."""
+    rows = [r for r in f.to_dict("records") if r["variant"] != name and _explains(r)]
+    confirmed = [r for r in rows if where == "confirmation" and r["section"] == where and r["n"] >= 3]
+    done = {r["variant"] for r in confirmed}
+    return ([(r, "") for r in confirmed] +
+            [(r, ", on `fast`'s windows" if where == "confirmation" else "") for r in rows
+             if r["section"] == "paper" and r["variant"] not in done])
+
+
 def answer(f: pd.DataFrame) -> str:
     """Two sentences from the page: which part of TMMOE costs the longitudinal error, with its number, and
     whether the package's TMMOE is the paper's as written (the literal eq. 16)."""
@@ -363,10 +374,9 @@ def answer(f: pd.DataFrame) -> str:
                  f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] (n = {r['n']}), closing "
                  f"{r['gap_closed'] * 100:.0f} % of the gap"
                  + ("" if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)"))
-        others = [o for o in f.to_dict("records") if o["section"] == "paper" and o["variant"] != name and _explains(o)]
         first += "".join(f"; so does {COSTS[o['variant']]}, `{o['variant']}`: {o['diff']:+.3f} m [{o['lo']:+.3f}, "
-                         f"{o['hi']:+.3f}] (n = {o['n']}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
-                         for o in others) + "."
+                         f"{o['hi']:+.3f}] (n = {o['n']}{on}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
+                         for o, on in _others(f, name, where)) + "."
         if where == "paper" and confirmed.get("n"):
             first += (f" On every window (the claims protocol) so far: {confirmed['diff']:+.3f} m "
                       f"[{confirmed['lo']:+.3f}, {confirmed['hi']:+.3f}] on {confirmed['n']} of 3 folds, closing "
