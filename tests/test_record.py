@@ -255,6 +255,7 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert k.loc[screen.PAPERS, "n"] == 3 and k.loc["diag-fixed-sigma", "n"] == 3
     assert k.loc["diag-fixed-sigma", "gap_closed"] == pytest.approx(0.8, abs=1e-3)
     assert screen.decisive(frame) == "diag-fixed-sigma" and set(screen.COSTS) == set(screen.VARIANTS)
+    assert screen.drawn(frame) == ("diag-fixed-sigma",)
     text = screen.answer(frame)
     assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
     assert "; so does" not in text          # no other variant explains the gap in the fakes
@@ -267,6 +268,7 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     two.loc[(two.section == "paper") & (two.variant == "diag-literal-eq16"), ["explains", "gap_closed"]] = \
         ["closes half", 0.55]
     both = screen.answer(two)
+    assert screen.drawn(two) == ("diag-fixed-sigma", "diag-one-expert") and screen.drawn(two, 3)[2] == "diag-literal-eq16"
     assert "; so does the twelve experts (one instead), `diag-one-expert`: +0.030 m [+0.010, +0.050] (n = 3), " \
            "closing 70 %" in both and both.count("`diag-one-expert`") == 1
     assert "`diag-literal-eq16`: +0.350 m" in both and "(n = 1, on `fast`'s windows), closing 55 %" in both

@@ -402,7 +402,7 @@ def answer(f: pd.DataFrame) -> str:
 def make_screen(out_dir: str | Path | None = None, results: dict[str, Path] | None = None, quiet: bool = False,
                 figures_dir: str | Path | None = None) -> int:
     """``out_dir/{screen.csv,screen.md,answer.md}`` from the screen's runs there are, and the loss curves of
-    TMMOE, the LSTM and the decisive variant (``figures_dir/loss_curves.{png,pdf}``)."""
+    TMMOE, the LSTM and the variants that explain the gap (:func:`drawn`; ``figures_dir/loss_curves.{png,pdf}``)."""
     from replication.plots import diagnosis as diagnosis_plot
 
     out_dir = Path(out_dir) if out_dir else config.ROOT / OUT_DIR
@@ -417,7 +417,7 @@ def make_screen(out_dir: str | Path | None = None, results: dict[str, Path] | No
     io.write_text(out_dir / "answer.md", "\n".join(
         ["**Why TMMOE loses longitudinally** (docs/diagnosis.md, the screen): "
          + (text or "not yet screened (`make diagnosis-screen`)."), ""] + provenance + [""]))
-    curves = loss_curves(screen, decisive(f))
+    curves = loss_curves(screen, drawn(f))
     if curves:
         diagnosis_plot.save_curves(curves, figures_dir)
     if not quiet:
@@ -425,14 +425,23 @@ def make_screen(out_dir: str | Path | None = None, results: dict[str, Path] | No
     return 0
 
 
-def loss_curves(screen: Screen, variant: str | None) -> dict[str, dict]:
-    """``label -> history`` of fold 0 at the paper's cell: the paper's TMMOE, the LSTM and ``variant``."""
+def drawn(f: pd.DataFrame, most: int = 2) -> tuple[str, ...]:
+    """The variants the loss curves show beside TMMOE and the LSTM: the decisive one, then the others that
+    explain the gap in the paper's cell (most first), ``most`` in all."""
+    first = decisive(f)
+    rest = sorted((r for r in f.to_dict("records") if r["section"] == "paper" and _explains(r)
+                   and r["variant"] != first), key=lambda r: (-r["n"], -(_num(r, "gap_closed") or 0.0)))
+    return tuple(([first] if first else []) + [r["variant"] for r in rest])[:most]
+
+
+def loss_curves(screen: Screen, variants: tuple[str, ...] = ()) -> dict[str, dict]:
+    """``label -> history`` of fold 0 at the paper's cell: the paper's TMMOE, the LSTM and ``variants``."""
     section = SECTIONS[0]
     fold = section.folds[0]
     out = {}
     for label, (prof, spec) in (("TMMOE (the paper's)", section.reference("tmmoe", fold)),
                                 ("LSTM", section.reference("lstm", fold)),
-                                *(((f"{variant} (diagnosis)", section.variant(variant, fold)),) if variant else ())):
+                                *((f"{v} (diagnosis)", section.variant(v, fold)) for v in variants)):
         h = screen.history(prof, spec)
         if h and "intent" not in trained_tasks(prof):
             # trained without the intention: its intention head and sigma are untrained, not drawn

@@ -1,6 +1,6 @@
 """The diagnosis's loss curves (``tmmoe screen``, ``make diagnosis-page``; docs/diagnosis.md).
 
-TMMOE, the LSTM and the variant that explains the gap, fold 0 at 6 s on the random split: one panel per task
+TMMOE, the LSTM and the variants that explain the gap (at most two), fold 0 at 6 s on the random split: one panel per task
 loss and one for the intention sigma^2 (eq. 16's weight of the intention is 1 / sigma^2), each on a log axis so
 that every curve is readable; training solid, validation dashed. The figure reads the runs' saved histories
 and never trains.
