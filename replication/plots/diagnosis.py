@@ -43,10 +43,12 @@ def figure(curves: dict[str, dict]):
         ax.set_xlabel("epoch")
         ax.xaxis.get_major_locator().set_params(integer=True)
         style.panel_label(ax, letter, title)
-    axes[0][1].legend(loc="upper right", fontsize=6.5)     # the longitudinal panel holds every curve
+    handles, labels = axes[0][1].get_legend_handles_labels()     # the longitudinal panel holds every curve
+    rows = -(-len(labels) // 4)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.suptitle("loss per task, fold 0, D = 6 s, random split (`fast`): training solid, validation dashed",
                  fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05 + 0.045 * rows, 1, 1))     # the legend below the panels, clear of every curve
     return fig
 
 
