@@ -258,6 +258,7 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert screen.drawn(frame) == ("diag-fixed-sigma",)
     text = screen.answer(frame)
     assert "`diag-fixed-sigma`" in text and "closing 80 % of the gap" in text and "n = 3" in text
+    assert "(on every window, the claims protocol) goes from +0.100 m [" in text     # the claims TMMOE's gap
     assert "; so does" not in text          # no other variant explains the gap in the fakes
     # beside a confirmed answer: another confirmed variant with its own numbers, one screened only with fast's
     two = frame.copy()

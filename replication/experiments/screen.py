@@ -367,7 +367,7 @@ def answer(f: pd.DataFrame) -> str:
                  f"{ref['hi']:+.3f}], n = {ref['n']}): none holds 0 in its paired interval or closes half the gap.")
     else:
         r = rows[(where, name)]
-        protocol = "on every window (the claims protocol)" if where == "confirmation" else "on `fast`'s windows"
+        protocol = "on every window, the claims protocol" if where == "confirmation" else "on `fast`'s windows"
         first = (f"On this data what costs TMMOE its longitudinal error is {COSTS[name]}, `{name}`: "
                  f"TMMOE minus LSTM longitudinal RMSE at 6 s on the random split ({protocol}) goes from "
                  f"{base['diff']:+.3f} m [{base['lo']:+.3f}, {base['hi']:+.3f}] (n = {base['n']}) to "
