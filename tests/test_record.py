@@ -309,6 +309,20 @@ def test_a_variant_explains_the_gap_where_its_interval_holds_0_or_it_closes_half
     assert screen.wanted({**row, "tmmoe_lo": -0.02, "explains": "does not move"}) == ""
 
 
+def test_a_resumed_runs_wall_time_is_its_last_legs_mean_epoch_times_its_epochs(tmp_path):
+    from replication.experiments import screen
+    from replication.scheduling.plan import RunSpec
+
+    spec = RunSpec("model", 6, "random", 0, model="tmmoe")
+    s = screen.Screen({"fast": tmp_path})
+    timing = spec.files(tmp_path).timing
+    timing.parent.mkdir(parents=True)
+    timing.write_text(json.dumps({"epoch_s": [10.0, 30.0], "wall_s": 42.0}))
+    assert s.wall("fast", spec, 2) == (42.0, False)
+    assert s.wall("fast", spec, 5) == (pytest.approx(105.0), True)      # resumed: 2 of its 5 epochs timed
+    assert s.wall("other", spec, 5) == (0.0, False)
+
+
 def test_the_screen_writes_its_page_answer_and_curves(tmp_path):
     from replication.experiments import screen
 

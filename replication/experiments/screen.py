@@ -184,9 +184,17 @@ class Screen:
             out["intent_sigma2"] = rounded(float(h["sigma_intent"][i]) ** 2)
         return out
 
-    def wall(self, prof: str, spec: RunSpec) -> float:
+    def wall(self, prof: str, spec: RunSpec, epochs: int) -> tuple[float, bool]:
+        """The run's training wall time in s, and whether it is estimated: a run resumed from its checkpoint
+        times its last leg alone, so its time is that leg's mean epoch times the ``epochs`` it ran."""
         path = spec.files(self.dir(prof)).timing
-        return float(json.loads(path.read_text()).get("wall_s", 0.0)) if path.is_file() else 0.0
+        if not path.is_file():
+            return 0.0, False
+        timing = json.loads(path.read_text())
+        wall, timed = float(timing.get("wall_s", 0.0)), len(timing.get("epoch_s", []))
+        if 0 < timed < epochs:
+            return wall * epochs / timed, True
+        return wall, False
 
 
 def _rows(screen: Screen, section: Section) -> list[dict]:
@@ -232,9 +240,14 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
                        explains=verdict(row["lo"], row["hi"], closes, _moves(row)) if label != PAPERS else "",
                        epochs=" ".join(str(results[k]["training"]["epochs_run"]) for k in sorted(done)),
                        **screen.history_at(*done[min(done)], results[min(done)]),
-                       wall_min=rounded(sum(screen.wall(*done[k]) for k in done) / 60))
+                       **_wall(screen, done, results))
         rows.append(row)
     return rows
+
+
+def _wall(screen: Screen, done: dict, results: dict) -> dict:
+    walls = [screen.wall(*done[k], int(results[k]["training"]["epochs_run"])) for k in sorted(done)]
+    return {"wall_min": rounded(sum(w for w, _ in walls) / 60), "wall_estimated": any(e for _, e in walls)}
 
 
 def frame(screen: Screen) -> pd.DataFrame:
@@ -283,7 +296,8 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
         lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
                      f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {r['explains']}{wanted(r)} | "
                      f"{losses[0]} | "
-                     f"{losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {r['wall_min']:.1f} |")
+                     f"{losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {'≈ ' if r.get('wall_estimated') is True else ''}"
+                     f"{r['wall_min']:.1f} |")
     return lines
 
 
@@ -308,6 +322,8 @@ def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> s
              "excludes 0 moves the gap (either way) and is screened on three folds, the rest stay at n = 1 (marked; "
              "`n = 3 wanted` where a mover has fewer). Losses and the "
              "intention σ² at the reported epoch of the first fold done (normalised units): training / validation. "
+             "Epochs: per fold. Wall: training time summed over the folds (≈: one run or more resumed from "
+             "its checkpoint, its last leg's mean epoch times the epochs it ran). "
              "Every number is on the SUMO surrogate of Freeway B.", ""]
     if answer_text:
         lines += ["## The answer", "", answer_text, ""]
