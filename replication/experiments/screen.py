@@ -293,11 +293,10 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
         gap = "" if _num(r, "gap_closed") is None else f"{r['gap_closed'] * 100:.0f} %"
         losses = [f"{fmt(k)} / {fmt('val_' + k)}" for k in ("lon_loss", "intent_loss")]
         label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
+        wall = ("≈ " if r.get("wall_estimated") is True else "") + f"{r['wall_min']:.1f}"
         lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
                      f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {r['explains']}{wanted(r)} | "
-                     f"{losses[0]} | "
-                     f"{losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {'≈ ' if r.get('wall_estimated') is True else ''}"
-                     f"{r['wall_min']:.1f} |")
+                     f"{losses[0]} | {losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {wall} |")
     return lines
 
 
