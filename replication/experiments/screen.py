@@ -52,7 +52,7 @@ COSTS = {"diag-fixed-sigma": "eq. 16's learned weighting of the tasks (the sigma
                                  "regression tasks alone instead)",
          "diag-one-expert": "the twelve experts (one instead)",
          "diag-no-tcn": "the TCN shared layer (the experts on the raw window instead)",
-         "diag-longer": "the training's length (three times longer instead)"}
+         "diag-longer": "too short a training (a schedule three times as long instead)"}
 """What a variant's explaining the gap says costs TMMOE its longitudinal error: the part it changes."""
 OUT_DIR = Path("results") / "diagnosis-screen"
 FIGURES_DIR = Path("figures") / "diagnosis-screen"
