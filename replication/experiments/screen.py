@@ -221,18 +221,18 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
             row[f"{task}_{metric}"] = rounded(np.mean(vals)) if vals else None
             row[f"{task}_{metric}_sd"] = rounded(np.std(vals, ddof=1)) if len(vals) > 1 else None
         if done:
-            for task, prefix in (("lon", ""), ("lat", "lat_")):
-                a = [screen.task(*done[k], task) for k in sorted(done)]
-                b = [screen.task(*lstm[k], task) for k in sorted(done)]
-                c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, task))
+            # (task, column prefix, reference, folds, bootstrap key): lon and lat against the LSTM, and lon
+            # against the paper's TMMOE on the folds it has too
+            pairs = [("lon", "", lstm, sorted(done), "lon"), ("lat", "lat_", lstm, sorted(done), "lat")]
+            paired = sorted(k for k in done if k in gap)
+            if label != PAPERS and paired:
+                pairs.append(("lon", "tmmoe_", tmmoe, paired, "tmmoe"))
+            for task, prefix, ref, folds, key in pairs:
+                a = [screen.task(*done[k], task) for k in folds]
+                b = [screen.task(*ref[k], task) for k in folds]
+                c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, key))
                 row.update({f"{prefix}diff": rounded(c["diff"]), f"{prefix}lo": rounded(c["lo"]),
                             f"{prefix}hi": rounded(c["hi"])})
-            paired = sorted(k for k in done if k in gap)           # the folds the paper's TMMOE has too
-            if label != PAPERS and paired:
-                a = [screen.task(*done[k], "lon") for k in paired]
-                b = [screen.task(*tmmoe[k], "lon") for k in paired]
-                c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, "tmmoe"))
-                row.update(tmmoe_diff=rounded(c["diff"]), tmmoe_lo=rounded(c["lo"]), tmmoe_hi=rounded(c["hi"]))
             share = [1 - (results[k]["test"]["lon"]["rmse"] - screen.run(*lstm[k])["test"]["lon"]["rmse"]) / gap[k]
                      for k in sorted(done) if gap.get(k)]
             closes = float(np.mean(share)) if share else None
@@ -338,10 +338,14 @@ def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> s
     return "\n".join(lines + provenance + [""])
 
 
+def _rank(row: dict) -> tuple[int, float]:
+    """How much a variant explains: on the most folds, then closing the largest share of the gap."""
+    return row["n"], _num(row, "gap_closed") or 0.0
+
+
 def _best(rows: list[dict]) -> dict | None:
-    """The variant that explains most: on the most folds, then closing the largest share of the gap."""
-    cands = [r for r in rows if _explains(r)]
-    return max(cands, key=lambda r: (r["n"], _num(r, "gap_closed") or 0.0), default=None)
+    """The variant that explains most (:func:`_rank`)."""
+    return max((r for r in rows if _explains(r)), key=_rank, default=None)
 
 
 def decisive(f: pd.DataFrame) -> str | None:
@@ -445,7 +449,7 @@ def drawn(f: pd.DataFrame, most: int = 2) -> tuple[str, ...]:
     explain the gap in the paper's cell (most first), ``most`` in all."""
     first = decisive(f)
     rest = sorted((r for r in f.to_dict("records") if r["section"] == "paper" and _explains(r)
-                   and r["variant"] != first), key=lambda r: (-r["n"], -(_num(r, "gap_closed") or 0.0)))
+                   and r["variant"] != first), key=_rank, reverse=True)
     return tuple(([first] if first else []) + [r["variant"] for r in rest])[:most]
 
 

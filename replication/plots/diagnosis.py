@@ -44,8 +44,9 @@ def figure(curves: dict[str, dict]):
         ax.xaxis.get_major_locator().set_params(integer=True)
         style.panel_label(ax, letter, title)
     handles, labels = axes[0][1].get_legend_handles_labels()     # the longitudinal panel holds every curve
-    rows = -(-len(labels) // 4)
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    ncol = 4
+    rows = -(-len(labels) // ncol)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=7, frameon=False)
     fig.suptitle("loss per task, fold 0, D = 6 s, random split (`fast`): training solid, validation dashed",
                  fontsize=9)
     fig.tight_layout(rect=(0, 0.05 + 0.045 * rows, 1, 1))     # the legend below the panels, clear of every curve
