@@ -444,7 +444,7 @@ diagnosis: $(RESULTS_DIR)/diagnosis.md ## the experiments behind docs/diagnosis.
 # random split, folds SCREEN_FOLDS (default 0; the references of folds 1 and 2 come from diag-reference), each
 # stored as it finishes; then the page, against the fast LSTM of the same fold. DIAG: the variants to train.
 # SCREEN_INPUTS=causal: their causal twins at 6 s on the vehicle split, against the fast-causal LSTM.
-DIAG          ?= $(filter-out diag-reference %$(CONFIRM_SUFFIX),$(filter diag-%,$(filter-out %-causal,$(PROFILE_NAMES))))
+DIAG          ?= $(filter-out %-reference %$(CONFIRM_SUFFIX),$(filter diag-%,$(filter-out %-causal,$(PROFILE_NAMES))))
 SCREEN_FOLDS  ?= 0
 SCREEN_INPUTS ?= paper
 CONFIRM_SUFFIX = -claims
@@ -452,6 +452,9 @@ SCREEN_TWIN    = $(if $(filter causal,$(SCREEN_INPUTS)),-causal)
 SCREEN_CELL    = $(if $(filter causal,$(SCREEN_INPUTS)),6s_vehicle,6s_random)
 SCREEN_RUN     = $(MAKE) --no-print-directory PROFILE=$(1) STORE_RUNS=1 \
                  $(foreach k,$(2),$(foreach m,$(3),$(call RESULTS_OF,$(1))/runs/$(m)_$(4)_f$(k).json))
+# a variant trained under another schedule than fast's has its own LSTM trained the same way, VARIANT-reference
+# (REFERENCES_OF in replication/profiles.py): the screen and the confirmation train it beside the variant
+OWN_LSTM       = $(filter $(addsuffix -reference,$(1)),$(PROFILE_NAMES))
 # every profile the page reads: fast and its causal twin, the claims LSTM, each diagnosis, its twin and its
 # confirmation on the claims protocol
 DIAG_ALL       = $(filter diag-%,$(PROFILE_NAMES))
@@ -465,6 +468,8 @@ diagnosis-screen: $(STAMP) ## train the diagnosis variants (DIAG=, SCREEN_FOLDS=
 	@$(foreach p,$(addsuffix $(SCREEN_TWIN),$(DIAG) $(if $(filter-out 0,$(SCREEN_FOLDS)),diag-reference)),\
 	  $(call STORE_RESTORE,$(p)) &&) true
 	@$(foreach p,$(DIAG),$(call SCREEN_RUN,$(p)$(SCREEN_TWIN),$(SCREEN_FOLDS),tmmoe,$(SCREEN_CELL)) &&) true
+	@$(foreach p,$(call OWN_LSTM,$(DIAG)),$(call STORE_RESTORE,$(p)$(SCREEN_TWIN)) && \
+	  $(call SCREEN_RUN,$(p)$(SCREEN_TWIN),$(SCREEN_FOLDS),lstm,$(SCREEN_CELL)) &&) true
 	@$(if $(filter-out 0,$(SCREEN_FOLDS)),$(call SCREEN_RUN,diag-reference$(SCREEN_TWIN),$(filter-out 0,\
 	  $(SCREEN_FOLDS)),tmmoe lstm,$(SCREEN_CELL)),true)
 	@$(MAKE) --no-print-directory diagnosis-page
@@ -479,6 +484,8 @@ diagnosis-confirm: $(STAMP) ## a variant on the claims protocol, 3 folds, stored
 	$(call STORE_RESTORE,$(CLAIMS))
 	$(call STORE_RESTORE,$(CONFIRM)$(CONFIRM_SUFFIX))
 	@$(call SCREEN_RUN,$(CONFIRM)$(CONFIRM_SUFFIX),0 1 2,tmmoe,6s_random)
+	@$(foreach p,$(call OWN_LSTM,$(CONFIRM)),$(call STORE_RESTORE,$(p)$(CONFIRM_SUFFIX)) && \
+	  $(call SCREEN_RUN,$(p)$(CONFIRM_SUFFIX),0 1 2,lstm,6s_random) &&) true
 	@$(MAKE) --no-print-directory diagnosis-page
 
 diagnosis-page: $(STAMP) ## the diagnosis page from the stored and finished runs, trains nothing -> results/diagnosis-screen/, its curves -> docs/gallery/

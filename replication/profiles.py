@@ -345,24 +345,34 @@ DIAGNOSES: dict[str, Profile] = {p.name: p for p in (
     dataclasses.replace(stretched(DIAGNOSIS_BASE, 3), name="diag-longer",
                         diagnosis="(g) TMMOE trained longer: fast's schedule stretched three times in time "
                                   "(at most 120 epochs, patience 12)"),
+    dataclasses.replace(stretched(DIAGNOSIS_BASE, 3), name="diag-longer-reference", models=("lstm",),
+                        diagnosis="the reference of (g): the LSTM trained as long, fast's schedule stretched three "
+                                  "times in time (at most 120 epochs, patience 12)"),
 )}
 """The diagnosis of TMMOE's longitudinal error (issue 47, docs/diagnosis.md): each a variant selected by name,
 labelled as a diagnosis and never as the paper's TMMOE, paired with the ``fast`` LSTM of the same fold."""
 
+REFERENCES_OF = {"diag-longer": "diag-longer-reference"}
+"""A diagnosis trained under another schedule than ``fast``'s -> the profile of the LSTM trained under the same
+schedule: beside the ``fast`` LSTM, the variant is paired with it too, so that what the variant gains is told
+apart from what the schedule gives either model (docs/diagnosis.md)."""
+
 CONFIRM_SUFFIX = "-claims"
-STRETCH_OF = {"diag-longer": 3}
+STRETCH_OF = {"diag-longer": 3, "diag-longer-reference": 3}
 """A diagnosis whose schedule is :func:`stretched`: the factor, applied to the claims schedule in its confirmation."""
 
 
 def confirmation(diag: Profile) -> Profile:
     """The confirmation of diagnosis ``diag`` on the claims protocol (issue 47): :data:`CLAIMS`'s every window,
-    batch, schedule and folds 0-2 at 6 s on the random split, TMMOE only, with ``diag``'s variant of the model,
-    the loss or the schedule; its runs pair, window by window, with the stored claims LSTM of the same fold.
+    batch, schedule and folds 0-2 at 6 s on the random split, TMMOE only (the LSTM only, for a reference of
+    :data:`REFERENCES_OF`), with ``diag``'s variant of the model, the loss or the schedule; its runs pair, window
+    by window, with the stored claims LSTM of the same fold.
 
         make diagnosis-confirm CONFIRM=diag-fixed-sigma   # results/diag-fixed-sigma-claims/, stored
     """
     base = stretched(CLAIMS, STRETCH_OF[diag.name]) if diag.name in STRETCH_OF else CLAIMS
-    return dataclasses.replace(base, name=diag.name + CONFIRM_SUFFIX, models=("tmmoe",), cells=((6, "random"),),
+    models = ("lstm",) if diag.name in REFERENCES_OF.values() else ("tmmoe",)
+    return dataclasses.replace(base, name=diag.name + CONFIRM_SUFFIX, models=models, cells=((6, "random"),),
                                tmmoe_kwargs=diag.tmmoe_kwargs, loss_kwargs=diag.loss_kwargs,
                                log_sigma_scale=diag.log_sigma_scale,
                                diagnosis=diag.diagnosis + "; on the claims protocol (every window)")
