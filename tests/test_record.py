@@ -211,16 +211,22 @@ def test_overlap_is_the_share_of_test_windows_with_a_near_twin_in_training(tmp_p
 
 
 # --- the diagnosis screen (issue 47) --------------------------------------------------------------
+def fake_screen_runs(results: dict, tmp_path, name, profile, lon_of, keep_folds=None):
+    """Fake runs of ``profile`` (accuracy 0.9, lon RMSE ``lon_of(spec)``, lat 0.2) in ``tmp_path/name``, recorded
+    in ``results``; ``keep_folds``: only those folds' model runs are kept."""
+    results[name] = tmp_path / name
+    write_fake_runs(results[name], profile, lambda s: (0.9, lon_of(s), 0.2),
+                    lambda n, s: 0.5 if n in ("majority", "logistic_regression") else 2.0)
+    for path in [*(results[name] / "runs").glob("tmmoe_*"), *(results[name] / "runs").glob("lstm_*")]:
+        if keep_folds is not None and not any(f"_f{k}." in path.name for k in keep_folds):
+            path.unlink()
+
+
 def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_gap(tmp_path):
     from replication.experiments import screen
 
     def fake(name, profile, lon_of, keep_folds=None):
-        results[name] = tmp_path / name
-        write_fake_runs(results[name], profile, lambda s: (0.9, lon_of(s), 0.2),
-                        lambda n, s: 0.5 if n in ("majority", "logistic_regression") else 2.0)
-        for path in (results[name] / "runs").glob("tmmoe_*"):
-            if keep_folds is not None and not any(f"_f{k}." in path.name for k in keep_folds):
-                path.unlink()
+        fake_screen_runs(results, tmp_path, name, profile, lon_of, keep_folds)
 
     results = {}
     fake("fast", profiles.FAST, lambda s: 1.3 if s.model == "tmmoe" else 1.0)
@@ -295,6 +301,44 @@ def test_the_screen_pairs_each_variant_with_the_lstm_and_says_what_explains_the_
     assert screen.decisive(bare) is None and screen.answer(bare).startswith("No variant screened so far (0 of 7")
 
 
+def test_a_variant_under_another_schedule_is_decided_against_its_own_lstm_trained_as_long(tmp_path):
+    """(g) closes 67 % of the gap against fast's LSTM; against its own LSTM, trained as long (and 0.15 m better
+    for it), it closes 17 %: that row decides, and the answer says that the schedule is not what costs it."""
+    from replication.experiments import screen
+
+    results = {}
+    fake_screen_runs(results, tmp_path, "fast", profiles.FAST, lambda s: 1.3 if s.model == "tmmoe" else 1.0)
+    fake_screen_runs(results, tmp_path, "diag-no-tcn", profiles.DIAGNOSES["diag-no-tcn"], lambda s: 0.95, (0,))
+    fake_screen_runs(results, tmp_path, "diag-longer", profiles.DIAGNOSES["diag-longer"], lambda s: 1.1, (0,))
+    own = screen.OWN_LSTM["diag-longer"]
+    assert profiles.DIAGNOSES[own].models == ("lstm",) and own not in screen.VARIANTS
+    assert (profiles.DIAGNOSES[own].epochs, profiles.DIAGNOSES[own].patience) == \
+        (profiles.DIAGNOSES["diag-longer"].epochs, profiles.DIAGNOSES["diag-longer"].patience)
+    fake_screen_runs(results, tmp_path, own, profiles.DIAGNOSES[own], lambda s: 0.85, (0,))
+    frame = screen.frame(screen.Screen(results))
+    f = frame[frame.section == "paper"].set_index("variant")
+    lit, mine = f.loc["diag-longer"], f.loc["diag-longer" + screen.AGAINST_OWN]
+    assert lit.explains == "closes half" and lit.gap_closed == pytest.approx(2 / 3, abs=1e-3) and lit.overridden
+    assert mine.n == 1 and mine["diff"] == pytest.approx(0.25, abs=1e-4) and mine.lat_diff == pytest.approx(0)
+    assert mine.gap_closed == pytest.approx(1 - 0.25 / 0.3, abs=1e-3) and mine.explains == "does not explain"
+    assert pd.isna(mine.tmmoe_diff) and mine.against == own and not mine.overridden
+    assert screen.decisive(frame) == "diag-no-tcn" and screen.drawn(frame) == ("diag-no-tcn",)
+    text = screen.answer(frame)
+    assert "; so does" not in text and "`diag-longer` closes 67 % of it against `fast`'s LSTM, but paired with its " \
+        f"own LSTM, `{own}`, trained as long, it gives +0.250 m [" in text and "closing 17 %." in text
+    md = screen.markdown(frame, ["Made from fakes."], text)
+    assert "| closes half; n = 3 wanted; see the row below |" in md
+    assert f"| `diag-longer` against its own LSTM: (g) TMMOE trained longer, paired with `{own}`: the LSTM trained " \
+        "as long" in md and "| 1 |  |  |  | +0.2500 [" in md
+    # against its own LSTM, explaining: that row is the one the answer names; the row above is not counted twice
+    fake_screen_runs(results, tmp_path, own, profiles.DIAGNOSES[own], lambda s: 1.05, (0,))
+    frame = screen.frame(screen.Screen(results))
+    text = screen.answer(frame)
+    assert f"; so does too short a training (a schedule three times as long instead), `diag-longer` paired with its " \
+        f"own LSTM, `{own}`: +0.050 m [" in text and text.count("`diag-longer`") == 1
+    assert screen.drawn(frame) == ("diag-no-tcn", "diag-longer")
+
+
 def test_a_variant_explains_the_gap_where_its_interval_holds_0_or_it_closes_half_else_it_may_move_it():
     from replication.experiments import screen
 
@@ -350,31 +394,37 @@ def test_each_confirmation_is_its_variant_on_the_claims_protocol():
     claims_fields = ("batch_size", "window_stride", "max_samples", "folds", "folds_run", "min_delta", "inputs")
     for name, conf in profiles.CONFIRMATIONS.items():
         diag = profiles.DIAGNOSES[name.removesuffix(profiles.CONFIRM_SUFFIX)]
-        assert profiles.get_profile(name) is conf and conf.models == ("tmmoe",) and conf.cell_ids == ((6, "random"),)
+        own = diag.name in profiles.REFERENCES_OF.values()      # a variant's own LSTM: the LSTM alone
+        assert profiles.get_profile(name) is conf and conf.models == (("lstm",) if own else ("tmmoe",))
+        assert conf.cell_ids == ((6, "random"),)
         assert all(getattr(conf, k) == getattr(profiles.CLAIMS, k) for k in claims_fields), name
         assert (conf.tmmoe_kwargs, conf.loss_kwargs, conf.log_sigma_scale) == \
             (diag.tmmoe_kwargs, diag.loss_kwargs, diag.log_sigma_scale)
         assert conf.diagnosis.startswith(diag.diagnosis) and "diagnosis" in conf.as_dict()
         # its runs have the claims runs' test windows: the same cell, folds and partition
-        assert [s.name for s in plan.table1_runs(conf)] == [f"tmmoe_6s_random_f{k}" for k in range(3)]
-    longer = profiles.CONFIRMATIONS["diag-longer-claims"]
-    assert (longer.epochs, longer.patience, longer.lr_decay_after) == (3 * profiles.CLAIMS.epochs,
-                                                                      3 * profiles.CLAIMS.patience,
-                                                                      3 * profiles.CLAIMS.lr_decay_after)
-    assert longer.lr_decay ** 3 == pytest.approx(profiles.CLAIMS.lr_decay, rel=1e-5)
+        assert [s.name for s in plan.table1_runs(conf)] == [f"{conf.models[0]}_6s_random_f{k}" for k in range(3)]
+    for longer in (profiles.CONFIRMATIONS["diag-longer-claims"], profiles.CONFIRMATIONS["diag-longer-reference-claims"]):
+        assert (longer.epochs, longer.patience, longer.lr_decay_after) == (3 * profiles.CLAIMS.epochs,
+                                                                          3 * profiles.CLAIMS.patience,
+                                                                          3 * profiles.CLAIMS.lr_decay_after)
+        assert longer.lr_decay ** 3 == pytest.approx(profiles.CLAIMS.lr_decay, rel=1e-5)
     assert profiles.CONFIRMATIONS["diag-fixed-sigma-claims"].epochs == profiles.CLAIMS.epochs
 
 
 @pytest.mark.e2e
 def test_the_screen_targets_train_only_the_variants_named(tmp_path):
-    def make_var(name, *args):
+    from replication.experiments import screen
+
+    def make_var(name, *args, expr=None):
         show = tmp_path / "show.mk"                       # read after the Makefile: its variables are set
-        show.write_text(f"$(info {name}=$({name}))\n")
+        show.write_text(f"$(info {name}={expr or f'$({name})'})\n")
         out = subprocess.run(["make", "--no-print-directory", "-s", "-f", "Makefile", "-f", str(show), *args, "help"],
                              cwd=config.ROOT, capture_output=True, text=True, check=True).stdout
         return out.splitlines()[0].removeprefix(f"{name}=").split()
 
-    assert sorted(make_var("DIAG")) == sorted(n for n in profiles.DIAGNOSES if n != "diag-reference")
+    assert sorted(make_var("DIAG")) == sorted(screen.VARIANTS)      # neither the references nor a variant's own LSTM
+    # the screen and the confirmation train a variant's own LSTM beside it, and only its
+    assert make_var("OWN", expr="$(call OWN_LSTM,diag-longer diag-no-tcn)") == [profiles.REFERENCES_OF["diag-longer"]]
     assert make_var("SCREEN_CELL", "SCREEN_INPUTS=causal") == ["6s_vehicle"]
     assert set(make_var("SCREEN_STORED")) == {"fast", "fast-causal", "claims"} | {
         n for n in profiles.PROFILES if n.startswith("diag-")}

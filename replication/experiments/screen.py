@@ -20,7 +20,9 @@ and wall time.
 A variant **explains** the gap where its paired lon difference to the LSTM holds 0, or where it closes at
 least half of the paper's TMMOE's gap (``closes half``); else it **moves** it where its paired lon difference
 to the paper's TMMOE excludes 0 (either way: ``moves, does not explain``), or ``does not move``. Those that
-move or explain it are screened on three folds, the rest on fold 0 (:func:`verdict`). The answer
+move or explain it are screened on three folds, the rest on fold 0 (:func:`verdict`). A variant trained under
+another schedule than ``fast``'s (:data:`OWN_LSTM`) is paired with its own LSTM too, trained under the same
+schedule, on a row of its own; with as many folds, that row decides whether it explains the gap. The answer
 (:func:`answer`, ``answer.md``) names the variant that explains most on the most folds, and says what the
 literal eq. 16 does.
 
@@ -87,8 +89,9 @@ class Section:
         """The profile and run of the reference ``model`` (``tmmoe``, ``lstm``) of ``fold``."""
         return dict(self.references)[fold], RunSpec("model", self.cell[0], self.cell[1], fold, model=model)
 
-    def variant(self, name: str, fold: int) -> tuple[str, RunSpec]:
-        return name + self.suffix, RunSpec("model", self.cell[0], self.cell[1], fold, model="tmmoe")
+    def variant(self, name: str, fold: int, model: str = "tmmoe") -> tuple[str, RunSpec]:
+        """The profile and run of diagnosis ``name`` here (``model``: ``lstm`` for a variant's own LSTM)."""
+        return name + self.suffix, RunSpec("model", self.cell[0], self.cell[1], fold, model=model)
 
 
 def _references(first: str, rest: str) -> tuple[tuple[int, str], ...]:
@@ -104,7 +107,11 @@ SECTIONS = (
     Section("confirmation", "6 s, random split, the paper's processing, the claims protocol (every window)",
             (6, "random"), profiles.CONFIRM_SUFFIX, tuple((k, profiles.CLAIMS.name) for k in profiles.CLAIMS.fold_ids)),
 )
-VARIANTS = tuple(name for name in profiles.DIAGNOSES if name != REFERENCE)
+OWN_LSTM = profiles.REFERENCES_OF
+"""A variant trained under another schedule -> its own LSTM, trained under the same schedule."""
+VARIANTS = tuple(name for name in profiles.DIAGNOSES if name != REFERENCE and name not in OWN_LSTM.values())
+AGAINST_OWN = " against its own LSTM"
+"""Appended to a variant's name for its row against its own LSTM (:data:`OWN_LSTM`)."""
 
 
 def trained_tasks(prof: str) -> tuple[str, ...]:
@@ -117,19 +124,29 @@ EXPLAINING = ("holds 0", "closes half")
 move`` (:func:`verdict`)."""
 
 
-def verdict(lo: float, hi: float, closes: float | None, moves: bool) -> str:
+def verdict(lo: float, hi: float, closes: float | None, moves: bool | None) -> str:
     """Whether a variant explains the gap: its paired lon interval to the LSTM (``lo``, ``hi``) holds 0, or it
     closes at least half of the paper's TMMOE's gap; else whether it moves it (its interval to the paper's
-    TMMOE excludes 0)."""
+    TMMOE excludes 0; ``None``: a row against the variant's own LSTM, which does not say)."""
     if lo <= 0 <= hi:
         return EXPLAINING[0]
     if closes is not None and closes >= 0.5:
         return EXPLAINING[1]
+    if moves is None:
+        return "does not explain"
     return "moves, does not explain" if moves else "does not move"
 
 
 def _explains(row: dict) -> bool:
-    return row["variant"] != PAPERS and bool(row["n"]) and row.get("explains") in EXPLAINING
+    """The row explains the gap, and no row of the same variant against its own LSTM on as many folds
+    overrides it (:func:`_overridden`)."""
+    return (row["variant"] != PAPERS and bool(row["n"]) and row.get("explains") in EXPLAINING
+            and not row.get("overridden"))
+
+
+def _name(row: dict) -> str:
+    """The diagnosis a row is of (a row against the variant's own LSTM is of the variant)."""
+    return row["variant"].removesuffix(AGAINST_OWN)
 
 
 def _moves(row: dict) -> bool:
@@ -197,8 +214,22 @@ class Screen:
         return wall, False
 
 
+def _entries(section: Section) -> list[tuple[str, dict, dict]]:
+    """``(label, variant runs, LSTM runs)`` by fold: the paper's TMMOE, then each variant against the section's
+    LSTM, and a variant with its own LSTM (:data:`OWN_LSTM`) against that one too, on the row below."""
+    lstm = {k: section.reference("lstm", k) for k in section.folds}
+    out = [(PAPERS, {k: section.reference("tmmoe", k) for k in section.folds}, lstm)]
+    for name in VARIANTS:
+        specs = {k: section.variant(name, k) for k in section.folds}
+        out.append((name, specs, lstm))
+        if name in OWN_LSTM:
+            out.append((name + AGAINST_OWN, specs, {k: section.variant(OWN_LSTM[name], k, "lstm")
+                                                    for k in section.folds}))
+    return out
+
+
 def _rows(screen: Screen, section: Section) -> list[dict]:
-    """The section's rows: the paper's TMMOE first, then each variant."""
+    """The section's rows: the paper's TMMOE first, then each variant (:func:`_entries`)."""
     lstm = {k: section.reference("lstm", k) for k in section.folds}
     tmmoe = {k: section.reference("tmmoe", k) for k in section.folds}
     gap = {}
@@ -206,15 +237,19 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
         a, b = screen.run(*tmmoe[k]), screen.run(*lstm[k])
         if a and b:
             gap[k] = a["test"]["lon"]["rmse"] - b["test"]["lon"]["rmse"]
-    entries = [(PAPERS, tmmoe)] + [(name, {k: section.variant(name, k) for k in section.folds})
-                                   for name in VARIANTS]
     rows = []
-    for label, specs in entries:
-        done = {k: ps for k, ps in specs.items() if screen.run(*ps) is not None and screen.run(*lstm[k]) is not None}
+    for label, specs, against in _entries(section):
+        own = label.endswith(AGAINST_OWN)
+        done = {k: ps for k, ps in specs.items() if screen.run(*ps) is not None and screen.run(*against[k]) is not None}
         results = {k: screen.run(*ps) for k, ps in done.items()}
+        name = label.removesuffix(AGAINST_OWN)
+        what = profiles.DIAGNOSES[name].diagnosis if name in profiles.DIAGNOSES else \
+            "the paper's TMMOE (the reference runs)"
+        if own:
+            what = (profiles.DIAGNOSES[name].diagnosis.split(":")[0] + f", paired with `{OWN_LSTM[name]}`: "
+                    + profiles.DIAGNOSES[OWN_LSTM[name]].diagnosis.split(": ", 1)[-1])
         row = {"section": section.key, "variant": label, "n": len(done), "folds": " ".join(map(str, sorted(done))),
-               "what": profiles.DIAGNOSES[label].diagnosis if label in profiles.DIAGNOSES else
-               "the paper's TMMOE (the reference runs)"}
+               "what": what, "against": against[section.folds[0]][0] if own else ""}
         trained = trained_tasks(specs[section.folds[0]][0])
         for task, metric in claims.TASKS:
             vals = [r["test"][task][metric] for r in results.values()] if task in trained else []
@@ -223,9 +258,9 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
         if done:
             # (task, column prefix, reference, folds, bootstrap key): lon and lat against the LSTM, and lon
             # against the paper's TMMOE on the folds it has too
-            pairs = [("lon", "", lstm, sorted(done), "lon"), ("lat", "lat_", lstm, sorted(done), "lat")]
+            pairs = [("lon", "", against, sorted(done), "lon"), ("lat", "lat_", against, sorted(done), "lat")]
             paired = sorted(k for k in done if k in gap)
-            if label != PAPERS and paired:
+            if label != PAPERS and paired and not own:
                 pairs.append(("lon", "tmmoe_", tmmoe, paired, "tmmoe"))
             for task, prefix, ref, folds, key in pairs:
                 a = [screen.task(*done[k], task) for k in folds]
@@ -233,15 +268,26 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
                 c = claims.two_level(a, b, "rmse", profiles.FAST.bootstrap, ("screen", section.key, label, key))
                 row.update({f"{prefix}diff": rounded(c["diff"]), f"{prefix}lo": rounded(c["lo"]),
                             f"{prefix}hi": rounded(c["hi"])})
-            share = [1 - (results[k]["test"]["lon"]["rmse"] - screen.run(*lstm[k])["test"]["lon"]["rmse"]) / gap[k]
+            share = [1 - (results[k]["test"]["lon"]["rmse"] - screen.run(*against[k])["test"]["lon"]["rmse"]) / gap[k]
                      for k in sorted(done) if gap.get(k)]
             closes = float(np.mean(share)) if share else None
             row.update(gap_closed=rounded(closes) if closes is not None else None,
-                       explains=verdict(row["lo"], row["hi"], closes, _moves(row)) if label != PAPERS else "",
+                       explains=verdict(row["lo"], row["hi"], closes, None if own else _moves(row))
+                       if label != PAPERS else "",
                        epochs=" ".join(str(results[k]["training"]["epochs_run"]) for k in sorted(done)),
                        **screen.history_at(*done[min(done)], results[min(done)]),
                        **_wall(screen, done, results))
         rows.append(row)
+    return _overridden(rows)
+
+
+def _overridden(rows: list[dict]) -> list[dict]:
+    """Mark each variant's row against the section's LSTM ``overridden`` where its row against its own LSTM
+    has as many folds: what the variant explains is then what it explains against an LSTM trained as it was
+    (the schedule it changes would give the LSTM something too)."""
+    n_own = {r["variant"].removesuffix(AGAINST_OWN): r["n"] for r in rows if r["variant"].endswith(AGAINST_OWN)}
+    for r in rows:
+        r["overridden"] = bool(r["n"]) and r["variant"] in n_own and n_own[r["variant"]] >= r["n"]
     return rows
 
 
@@ -294,8 +340,14 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
         losses = [f"{fmt(k)} / {fmt('val_' + k)}" for k in ("lon_loss", "intent_loss")]
         label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
         wall = ("≈ " if r.get("wall_estimated") is True else "") + f"{r['wall_min']:.1f}"
+        verdict_ = r["explains"] + wanted(r) + ("; see the row below" if r.get("overridden") else "")
+        if r["variant"].endswith(AGAINST_OWN):     # the variant's own numbers are on the row above
+            label = f"`{_name(r)}`{AGAINST_OWN}: {r['what']}"
+            lines.append(f"| {label} | {r['n']} |  |  |  | {pair('')} | {pair('lat_')} |  | {gap} | {verdict_} "
+                         "|  |  |  |  |  |")
+            continue
         lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
-                     f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {r['explains']}{wanted(r)} | "
+                     f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {verdict_} | "
                      f"{losses[0]} | {losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {wall} |")
     return lines
 
@@ -319,7 +371,10 @@ def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> s
              "Explains: the lon interval holds 0, or the variant closes at least half of the gap. Lon vs TMMOE: "
              "variant minus the paper's TMMOE on the same folds and windows; a variant whose interval there "
              "excludes 0 moves the gap (either way) and is screened on three folds, the rest stay at n = 1 (marked; "
-             "`n = 3 wanted` where a mover has fewer). Losses and the "
+             "`n = 3 wanted` where a mover has fewer). A variant trained under another schedule than `fast`'s is "
+             "paired with its own LSTM too, trained under the same schedule, on the row below it (against its own "
+             "LSTM); where that row has as many folds, it decides whether the variant explains the gap, since the "
+             "schedule gives the LSTM something too. Losses and the "
              "intention σ² at the reported epoch of the first fold done (normalised units): training / validation. "
              "Epochs: per fold. Wall: training time summed over the folds (≈: one run or more resumed from "
              "its checkpoint, its last leg's mean epoch times the epochs it ran). "
@@ -349,7 +404,8 @@ def _best(rows: list[dict]) -> dict | None:
 
 
 def decisive(f: pd.DataFrame) -> str | None:
-    """The name of the variant the answer rests on: the best of the confirmation, else of the paper's cell."""
+    """The label of the variant's row the answer rests on (its name, or its name and :data:`AGAINST_OWN`): the
+    best of the confirmation, else of the paper's cell."""
     for key in ("confirmation", "paper"):        # the confirmation once it holds its three folds
         best = _best([r for r in f.to_dict("records") if r["section"] == key and (key == "paper" or r["n"] >= 3)])
         if best:
@@ -360,12 +416,35 @@ def decisive(f: pd.DataFrame) -> str | None:
 def _others(f: pd.DataFrame, name: str, where: str) -> list[tuple[dict, str]]:
     """The other variants that explain the gap, each with where its numbers are from: beside a confirmed
     answer, those confirmed too, then those of the paper's cell alone (``on `fast`'s windows``)."""
-    rows = [r for r in f.to_dict("records") if r["variant"] != name and _explains(r)]
+    rows = [r for r in f.to_dict("records") if _name(r) != name.removesuffix(AGAINST_OWN) and _explains(r)]
     confirmed = [r for r in rows if where == "confirmation" and r["section"] == where and r["n"] >= 3]
-    done = {r["variant"] for r in confirmed}
+    done = {_name(r) for r in confirmed}
     return ([(r, "") for r in confirmed] +
             [(r, ", on `fast`'s windows" if where == "confirmation" else "") for r in rows
-             if r["section"] == "paper" and r["variant"] not in done])
+             if r["section"] == "paper" and _name(r) not in done])
+
+
+def _tag(label: str) -> str:
+    """A row's variant as the answer names it: `` `diag-longer` `` or, against its own LSTM,
+    `` `diag-longer` paired with `diag-longer-reference` ``."""
+    name = label.removesuffix(AGAINST_OWN)
+    return f"`{name}`" + (f" paired with its own LSTM, `{OWN_LSTM[name]}`" if label != name else "")
+
+
+def _not_so(f: pd.DataFrame, where: str) -> str:
+    """The clause on each variant that explains the gap against the section's LSTM but not against its own LSTM,
+    trained under the variant's schedule (:func:`_overridden`), in the paper's cell."""
+    rows = {(r["section"], r["variant"]): r for r in f.to_dict("records")}
+    on = ", on `fast`'s windows" if where == "confirmation" else ""
+    out = []
+    for name in OWN_LSTM:
+        lit, own = rows.get(("paper", name)), rows.get(("paper", name + AGAINST_OWN))
+        if lit and own and lit.get("overridden") and lit["explains"] in EXPLAINING and not _explains(own):
+            out.append(f"; not {COSTS[name]}: `{name}` closes {(_num(lit, 'gap_closed') or 0) * 100:.0f} % of it "
+                       f"against `fast`'s LSTM, but paired with its own LSTM, `{OWN_LSTM[name]}`, trained as long, "
+                       f"it gives {own['diff']:+.3f} m [{own['lo']:+.3f}, {own['hi']:+.3f}] (n = {own['n']}{on}), "
+                       f"closing {(_num(own, 'gap_closed') or 0) * 100:.0f} %")
+    return "".join(out)
 
 
 def answer(f: pd.DataFrame) -> str:
@@ -387,21 +466,21 @@ def answer(f: pd.DataFrame) -> str:
     else:
         r = rows[(where, name)]
         protocol = "on every window, the claims protocol" if where == "confirmation" else "on `fast`'s windows"
-        first = (f"On this data what costs TMMOE its longitudinal error is {COSTS[name]}, `{name}`: "
+        first = (f"On this data what costs TMMOE its longitudinal error is {COSTS[_name(r)]}, {_tag(name)}: "
                  f"TMMOE minus LSTM longitudinal RMSE at 6 s on the random split ({protocol}) goes from "
                  f"{base['diff']:+.3f} m [{base['lo']:+.3f}, {base['hi']:+.3f}] (n = {base['n']}) to "
                  f"{r['diff']:+.3f} m [{r['lo']:+.3f}, {r['hi']:+.3f}] (n = {r['n']}), closing "
                  f"{r['gap_closed'] * 100:.0f} % of the gap"
                  + ("" if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)"))
-        first += "".join(f"; so does {COSTS[o['variant']]}, `{o['variant']}`: {o['diff']:+.3f} m [{o['lo']:+.3f}, "
+        first += "".join(f"; so does {COSTS[_name(o)]}, {_tag(o['variant'])}: {o['diff']:+.3f} m [{o['lo']:+.3f}, "
                          f"{o['hi']:+.3f}] (n = {o['n']}{on}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
-                         for o, on in _others(f, name, where)) + "."
+                         for o, on in _others(f, name, where)) + _not_so(f, where) + "."
         if where == "paper" and confirmed.get("n"):
             first += (f" On every window (the claims protocol) so far: {confirmed['diff']:+.3f} m "
                       f"[{confirmed['lo']:+.3f}, {confirmed['hi']:+.3f}] on {confirmed['n']} of 3 folds, closing "
                       f"{(_num(confirmed, 'gap_closed') or 0) * 100:.0f} % of the gap on the same folds.")
         elif where == "paper":
-            first += (f" Its confirmation on every window (`make diagnosis-confirm CONFIRM={name}`) is not yet "
+            first += (f" Its confirmation on every window (`make diagnosis-confirm CONFIRM={_name(r)}`) is not yet "
                       "run.")
     lit = rows.get(("paper", LITERAL))
     if lit and lit["n"]:
@@ -450,7 +529,8 @@ def drawn(f: pd.DataFrame, most: int = 2) -> tuple[str, ...]:
     first = decisive(f)
     rest = sorted((r for r in f.to_dict("records") if r["section"] == "paper" and _explains(r)
                    and r["variant"] != first), key=_rank, reverse=True)
-    return tuple(([first] if first else []) + [r["variant"] for r in rest])[:most]
+    names = ([first] if first else []) + [r["variant"] for r in rest]
+    return tuple(dict.fromkeys(n.removesuffix(AGAINST_OWN) for n in names))[:most]
 
 
 def loss_curves(screen: Screen, variants: tuple[str, ...] = ()) -> dict[str, dict]:
