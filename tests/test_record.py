@@ -329,7 +329,7 @@ def test_a_variant_under_another_schedule_is_decided_against_its_own_lstm_traine
     md = screen.markdown(frame, ["Made from fakes."], text)
     assert "| closes half; n = 3 wanted; see the row below |" in md
     assert f"| `diag-longer` against its own LSTM: (g) TMMOE trained longer, paired with `{own}`: the LSTM trained " \
-        "as long" in md and "| 1 |  |  |  | +0.2500 [" in md
+        "as long" in md and "(its numbers: that LSTM's) | 1 | 0.9000 | 0.8500 | 0.2000 | +0.2500 [" in md
     # against its own LSTM, explaining: that row is the one the answer names; the row above is not counted twice
     fake_screen_runs(results, tmp_path, own, profiles.DIAGNOSES[own], lambda s: 1.05, (0,))
     frame = screen.frame(screen.Screen(results))

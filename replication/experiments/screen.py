@@ -250,9 +250,13 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
                     + profiles.DIAGNOSES[OWN_LSTM[name]].diagnosis.split(": ", 1)[-1])
         row = {"section": section.key, "variant": label, "n": len(done), "folds": " ".join(map(str, sorted(done))),
                "what": what, "against": against[section.folds[0]][0] if own else ""}
-        trained = trained_tasks(specs[section.folds[0]][0])
+        # the row's own numbers: the variant's, or on a row against its own LSTM that LSTM's (the variant's
+        # are on the row above)
+        mine = {k: against[k] for k in done} if own else done
+        numbers = {k: screen.run(*ps) for k, ps in mine.items()}
+        trained = trained_tasks(specs[section.folds[0]][0]) if not own else ("intent", "lon", "lat")
         for task, metric in claims.TASKS:
-            vals = [r["test"][task][metric] for r in results.values()] if task in trained else []
+            vals = [r["test"][task][metric] for r in numbers.values()] if task in trained else []
             row[f"{task}_{metric}"] = rounded(np.mean(vals)) if vals else None
             row[f"{task}_{metric}_sd"] = rounded(np.std(vals, ddof=1)) if len(vals) > 1 else None
         if done:
@@ -274,9 +278,9 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
             row.update(gap_closed=rounded(closes) if closes is not None else None,
                        explains=verdict(row["lo"], row["hi"], closes, None if own else _moves(row))
                        if label != PAPERS else "",
-                       epochs=" ".join(str(results[k]["training"]["epochs_run"]) for k in sorted(done)),
-                       **screen.history_at(*done[min(done)], results[min(done)]),
-                       **_wall(screen, done, results))
+                       epochs=" ".join(str(numbers[k]["training"]["epochs_run"]) for k in sorted(done)),
+                       **screen.history_at(*mine[min(done)], numbers[min(done)]),
+                       **_wall(screen, mine, numbers))
         rows.append(row)
     return _overridden(rows)
 
@@ -341,11 +345,8 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
         label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
         wall = ("≈ " if r.get("wall_estimated") is True else "") + f"{r['wall_min']:.1f}"
         verdict_ = r["explains"] + wanted(r) + ("; see the row below" if r.get("overridden") else "")
-        if r["variant"].endswith(AGAINST_OWN):     # the variant's own numbers are on the row above
-            label = f"`{_name(r)}`{AGAINST_OWN}: {r['what']}"
-            lines.append(f"| {label} | {r['n']} |  |  |  | {pair('')} | {pair('lat_')} |  | {gap} | {verdict_} "
-                         "|  |  |  |  |  |")
-            continue
+        if r["variant"].endswith(AGAINST_OWN):     # the variant's numbers are on the row above, its LSTM's here
+            label = f"`{_name(r)}`{AGAINST_OWN}: {r['what']} (its numbers: that LSTM's)"
         lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
                      f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {verdict_} | "
                      f"{losses[0]} | {losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {wall} |")
@@ -373,7 +374,8 @@ def markdown(f: pd.DataFrame, provenance: list[str], answer_text: str = "") -> s
              "excludes 0 moves the gap (either way) and is screened on three folds, the rest stay at n = 1 (marked; "
              "`n = 3 wanted` where a mover has fewer). A variant trained under another schedule than `fast`'s is "
              "paired with its own LSTM too, trained under the same schedule, on the row below it (against its own "
-             "LSTM); where that row has as many folds, it decides whether the variant explains the gap, since the "
+             "LSTM: that LSTM's accuracy, RMSE, losses, epochs and wall, and the variant minus it); where that row "
+             "has as many folds, it decides whether the variant explains the gap, since the "
              "schedule gives the LSTM something too. Losses and the "
              "intention σ² at the reported epoch of the first fold done (normalised units): training / validation. "
              "Epochs: per fold. Wall: training time summed over the folds (≈: one run or more resumed from "
