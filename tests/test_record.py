@@ -337,6 +337,55 @@ def test_a_variant_under_another_schedule_is_decided_against_its_own_lstm_traine
     assert f"; so does too short a training (a schedule three times as long instead), `diag-longer` paired with its " \
         f"own LSTM, `{own}`: +0.050 m [" in text and text.count("`diag-longer`") == 1
     assert screen.drawn(frame) == ("diag-no-tcn", "diag-longer")
+    # own LSTM on fewer folds than the variant: it asks for them, decides nothing yet, and the variant is named once
+    fake_screen_runs(results, tmp_path, "diag-longer", profiles.DIAGNOSES["diag-longer"], lambda s: 1.1)
+    fake_screen_runs(results, tmp_path, screen.REFERENCE, profiles.DIAGNOSES[screen.REFERENCE],   # folds 1 and 2
+                     lambda s: 1.3 if s.model == "tmmoe" else 1.0)
+    frame = screen.frame(screen.Screen(results))
+    f = frame[frame.section == "paper"].set_index("variant")
+    assert f.loc["diag-longer", "n"] == 3 and not f.loc["diag-longer", "overridden"]
+    assert screen.wanted(f.loc["diag-longer" + screen.AGAINST_OWN].to_dict() | {"variant": "diag-longer"
+                                                                             + screen.AGAINST_OWN}) == "; n = 3 wanted"
+    text = screen.answer(frame)
+    assert screen.decisive(frame) == "diag-longer" and text.count("`diag-longer`") == 1     # not again as its own row
+    assert "; so does the TCN shared layer" in text and "paired with its own LSTM" not in text
+    # beside another decisive variant, (g) is named once, by its row against its own LSTM
+    fake_screen_runs(results, tmp_path, "diag-no-tcn", profiles.DIAGNOSES["diag-no-tcn"], lambda s: 0.95)
+    frame = screen.frame(screen.Screen(results))
+    text = screen.answer(frame)
+    assert screen.decisive(frame) == "diag-no-tcn" and text.count("`diag-longer`") == 1
+    assert f"; so does too short a training (a schedule three times as long instead), `diag-longer` paired with its " \
+        f"own LSTM, `{own}`: +0.050 m [" in text
+    # nothing explains but (g) against fast's LSTM, which its own LSTM overrides: the answer says both
+    bare = {k: v for k, v in results.items() if k != "diag-no-tcn"}
+    fake_screen_runs(bare, tmp_path, own, profiles.DIAGNOSES[own], lambda s: 0.85)
+    frame = screen.frame(screen.Screen(bare))
+    text = screen.answer(frame)
+    assert screen.decisive(frame) is None and text.startswith(f"No variant screened so far (1 of {len(screen.VARIANTS)}")
+    assert "or closes half the gap; not too short a training" in text and "(n = 3), closing 17 %." in text
+    # a variant's own LSTM not yet trained: its row is named as it is, and waits for its runs
+    md = screen.markdown(screen.frame(screen.Screen({"fast": results["fast"]})), [], "")
+    assert f"| `diag-longer`{screen.AGAINST_OWN}: (g) TMMOE trained longer, paired with `{own}`:" in md
+
+
+def test_the_answer_rests_on_the_screen_where_the_confirmation_does_not_explain(tmp_path):
+    """A variant that explains on `fast`'s windows but not on every window: the answer gives the screen's
+    numbers and says the confirmation does not confirm it."""
+    from replication.experiments import screen
+
+    results = {}
+    fake_screen_runs(results, tmp_path, "fast", profiles.FAST, lambda s: 1.3 if s.model == "tmmoe" else 1.0)
+    fake_screen_runs(results, tmp_path, "claims", profiles.CLAIMS, lambda s: 1.1 if s.model == "tmmoe" else 1.0)
+    fake_screen_runs(results, tmp_path, "diag-no-tcn", profiles.DIAGNOSES["diag-no-tcn"], lambda s: 1.0, (0,))
+    fake_screen_runs(results, tmp_path, "diag-no-tcn-claims", profiles.CONFIRMATIONS["diag-no-tcn-claims"],
+                     lambda s: 1.09)
+    frame = screen.frame(screen.Screen(results))
+    k = frame[frame.section == "confirmation"].set_index("variant")
+    assert k.loc["diag-no-tcn", "n"] == 3 and k.loc["diag-no-tcn", "explains"] not in screen.EXPLAINING
+    assert screen.decisive(frame) == "diag-no-tcn"
+    text = screen.answer(frame)
+    assert "(on `fast`'s windows) goes from +0.300 m [" in text and "(n = 1), closing 100 % of the gap" in text
+    assert "On every window (the claims protocol) it is not confirmed: +0.090 m [" in text and "on 3 of 3 folds" in text
 
 
 def test_a_variant_explains_the_gap_where_its_interval_holds_0_or_it_closes_half_else_it_may_move_it():

@@ -290,8 +290,10 @@ def _overridden(rows: list[dict]) -> list[dict]:
     has as many folds: what the variant explains is then what it explains against an LSTM trained as it was
     (the schedule it changes would give the LSTM something too)."""
     n_own = {r["variant"].removesuffix(AGAINST_OWN): r["n"] for r in rows if r["variant"].endswith(AGAINST_OWN)}
+    n_of = {r["variant"]: r["n"] for r in rows}
     for r in rows:
         r["overridden"] = bool(r["n"]) and r["variant"] in n_own and n_own[r["variant"]] >= r["n"]
+        r["variant_n"] = n_of[_name(r)] if r["variant"].endswith(AGAINST_OWN) else None
     return rows
 
 
@@ -318,8 +320,11 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
              "Wall (min) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
+        if r["variant"].endswith(AGAINST_OWN):     # the variant's numbers are on the row above, its LSTM's here
+            label = f"`{_name(r)}`{AGAINST_OWN}: {r['what']} (its numbers: that LSTM's)"
         if not r["n"]:
-            lines.append(f"| `{r['variant']}`: {r['what']} | 0 | not yet computed (`{train_hint}`) "
+            lines.append(f"| {label} | 0 | not yet computed (`{train_hint}`) "
                          "|  |  |  |  |  |  |  |  |  |  |  |  |")
             continue
 
@@ -342,11 +347,8 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
 
         gap = "" if _num(r, "gap_closed") is None else f"{r['gap_closed'] * 100:.0f} %"
         losses = [f"{fmt(k)} / {fmt('val_' + k)}" for k in ("lon_loss", "intent_loss")]
-        label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
         wall = ("≈ " if r.get("wall_estimated") is True else "") + f"{r['wall_min']:.1f}"
         verdict_ = r["explains"] + wanted(r) + ("; see the row below" if r.get("overridden") else "")
-        if r["variant"].endswith(AGAINST_OWN):     # the variant's numbers are on the row above, its LSTM's here
-            label = f"`{_name(r)}`{AGAINST_OWN}: {r['what']} (its numbers: that LSTM's)"
         lines.append(f"| {label} | {r['n']} | {cell('intent_acc')} | {cell('lon_rmse')} | {cell('lat_rmse')} | "
                      f"{pair('')} | {pair('lat_')} | {pair('tmmoe_')} | {gap} | {verdict_} | "
                      f"{losses[0]} | {losses[1]} | {fmt('intent_sigma2', '.1e')} | {r['epochs']} | {wall} |")
@@ -354,9 +356,11 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
 
 
 def wanted(r: dict) -> str:
-    """`` n = 3 wanted`` on a variant that moves or explains the gap on fewer than three folds."""
+    """`` n = 3 wanted`` on a variant that moves or explains the gap on fewer than three folds, and on a row
+    against a variant's own LSTM with fewer folds than the variant's row (it decides only with as many)."""
     folds = len(profiles.DIAGNOSIS_BASE.fold_ids)
-    return f"; n = {folds} wanted" if r["n"] < folds and (_moves(r) or _explains(r)) else ""
+    behind = r["variant"].endswith(AGAINST_OWN) and r["n"] < (_num(r, "variant_n") or 0)
+    return f"; n = {folds} wanted" if r["n"] < folds and (_moves(r) or _explains(r) or behind) else ""
 
 
 TRAIN_HINT = {"paper": "make diagnosis-screen", "causal": "make diagnosis-screen SCREEN_INPUTS=causal",
@@ -419,6 +423,9 @@ def _others(f: pd.DataFrame, name: str, where: str) -> list[tuple[dict, str]]:
     """The other variants that explain the gap, each with where its numbers are from: beside a confirmed
     answer, those confirmed too, then those of the paper's cell alone (``on `fast`'s windows``)."""
     rows = [r for r in f.to_dict("records") if _name(r) != name.removesuffix(AGAINST_OWN) and _explains(r)]
+    # one row a variant and section: against its own LSTM where that row explains too
+    mine = {(r["section"], _name(r)) for r in rows if r["variant"].endswith(AGAINST_OWN)}
+    rows = [r for r in rows if r["variant"].endswith(AGAINST_OWN) or (r["section"], r["variant"]) not in mine]
     confirmed = [r for r in rows if where == "confirmation" and r["section"] == where and r["n"] >= 3]
     done = {_name(r) for r in confirmed}
     return ([(r, "") for r in confirmed] +
@@ -437,13 +444,15 @@ def _not_so(f: pd.DataFrame, where: str) -> str:
     """The clause on each variant that explains the gap against the section's LSTM but not against its own LSTM,
     trained under the variant's schedule (:func:`_overridden`), in the paper's cell."""
     rows = {(r["section"], r["variant"]): r for r in f.to_dict("records")}
-    on = ", on `fast`'s windows" if where == "confirmation" else ""
     out = []
     for name in OWN_LSTM:
-        lit, own = rows.get(("paper", name)), rows.get(("paper", name + AGAINST_OWN))
+        section = where if rows.get((where, name), {}).get("overridden") else "paper"
+        on = ", on `fast`'s windows" if where == "confirmation" and section == "paper" else ""
+        lit, own = rows.get((section, name)), rows.get((section, name + AGAINST_OWN))
         if lit and own and lit.get("overridden") and lit["explains"] in EXPLAINING and not _explains(own):
             out.append(f"; not {COSTS[name]}: `{name}` closes {(_num(lit, 'gap_closed') or 0) * 100:.0f} % of it "
-                       f"against `fast`'s LSTM, but paired with its own LSTM, `{OWN_LSTM[name]}`, trained as long, "
+                       f"against `{profiles.CLAIMS.name if section == 'confirmation' else profiles.FAST.name}`'s "
+                       f"LSTM, but paired with its own LSTM, `{OWN_LSTM[name]}`, trained as long, "
                        f"it gives {own['diff']:+.3f} m [{own['lo']:+.3f}, {own['hi']:+.3f}] (n = {own['n']}{on}), "
                        f"closing {(_num(own, 'gap_closed') or 0) * 100:.0f} %")
     return "".join(out)
@@ -458,13 +467,15 @@ def answer(f: pd.DataFrame) -> str:
         return ""
     name = decisive(f)
     confirmed = rows.get(("confirmation", name), {}) if name else {}
-    where = "confirmation" if confirmed.get("n", 0) >= 3 else "paper"
+    # the confirmation's numbers once it holds its three folds and explains the gap there too
+    where = "confirmation" if confirmed.get("n", 0) >= 3 and _explains(confirmed) else "paper"
     base = rows[(where, PAPERS)]
     if name is None:
-        tried = [r for r in f.to_dict("records") if r["section"] == "paper" and r["variant"] != PAPERS and r["n"]]
+        tried = [r for r in f.to_dict("records") if r["section"] == "paper" and r["variant"] in VARIANTS and r["n"]]
         first = (f"No variant screened so far ({len(tried)} of {len(VARIANTS)} at 6 s on the random split) "
                  f"explains TMMOE's longitudinal gap to the LSTM ({ref['diff']:+.3f} m [{ref['lo']:+.3f}, "
-                 f"{ref['hi']:+.3f}], n = {ref['n']}): none holds 0 in its paired interval or closes half the gap.")
+                 f"{ref['hi']:+.3f}], n = {ref['n']}): none holds 0 in its paired interval or closes half the gap"
+                 + _not_so(f, "paper") + ".")
     else:
         r = rows[(where, name)]
         protocol = "on every window, the claims protocol" if where == "confirmation" else "on `fast`'s windows"
@@ -478,7 +489,8 @@ def answer(f: pd.DataFrame) -> str:
                          f"{o['hi']:+.3f}] (n = {o['n']}{on}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
                          for o, on in _others(f, name, where)) + _not_so(f, where) + "."
         if where == "paper" and confirmed.get("n"):
-            first += (f" On every window (the claims protocol) so far: {confirmed['diff']:+.3f} m "
+            first += (" On every window (the claims protocol) "
+                      + ("so far" if confirmed["n"] < 3 else "it is not confirmed") + f": {confirmed['diff']:+.3f} m "
                       f"[{confirmed['lo']:+.3f}, {confirmed['hi']:+.3f}] on {confirmed['n']} of 3 folds, closing "
                       f"{(_num(confirmed, 'gap_closed') or 0) * 100:.0f} % of the gap on the same folds.")
         elif where == "paper":
