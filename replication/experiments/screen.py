@@ -144,9 +144,19 @@ def _explains(row: dict) -> bool:
             and not row.get("overridden"))
 
 
+def _base(label: str) -> str:
+    """The diagnosis a row's label names (a row against the variant's own LSTM is of the variant)."""
+    return label.removesuffix(AGAINST_OWN)
+
+
 def _name(row: dict) -> str:
-    """The diagnosis a row is of (a row against the variant's own LSTM is of the variant)."""
-    return row["variant"].removesuffix(AGAINST_OWN)
+    """The diagnosis a row is of (:func:`_base` of its label)."""
+    return _base(row["variant"])
+
+
+def _own(row: dict) -> bool:
+    """The row is a variant's against its own LSTM (:data:`AGAINST_OWN`)."""
+    return row["variant"].endswith(AGAINST_OWN)
 
 
 def _moves(row: dict) -> bool:
@@ -239,10 +249,10 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
             gap[k] = a["test"]["lon"]["rmse"] - b["test"]["lon"]["rmse"]
     rows = []
     for label, specs, against in _entries(section):
-        own = label.endswith(AGAINST_OWN)
+        name = _base(label)
+        own = label != name
         done = {k: ps for k, ps in specs.items() if screen.run(*ps) is not None and screen.run(*against[k]) is not None}
         results = {k: screen.run(*ps) for k, ps in done.items()}
-        name = label.removesuffix(AGAINST_OWN)
         what = profiles.DIAGNOSES[name].diagnosis if name in profiles.DIAGNOSES else \
             "the paper's TMMOE (the reference runs)"
         if own:
@@ -253,8 +263,8 @@ def _rows(screen: Screen, section: Section) -> list[dict]:
         # the row's own numbers: the variant's, or on a row against its own LSTM that LSTM's (the variant's
         # are on the row above)
         mine = {k: against[k] for k in done} if own else done
-        numbers = {k: screen.run(*ps) for k, ps in mine.items()}
-        trained = trained_tasks(specs[section.folds[0]][0]) if not own else ("intent", "lon", "lat")
+        numbers = {k: screen.run(*ps) for k, ps in mine.items()} if own else results
+        trained = trained_tasks((against if own else specs)[section.folds[0]][0])
         for task, metric in claims.TASKS:
             vals = [r["test"][task][metric] for r in numbers.values()] if task in trained else []
             row[f"{task}_{metric}"] = rounded(np.mean(vals)) if vals else None
@@ -289,11 +299,11 @@ def _overridden(rows: list[dict]) -> list[dict]:
     """Mark each variant's row against the section's LSTM ``overridden`` where its row against its own LSTM
     has as many folds: what the variant explains is then what it explains against an LSTM trained as it was
     (the schedule it changes would give the LSTM something too)."""
-    n_own = {r["variant"].removesuffix(AGAINST_OWN): r["n"] for r in rows if r["variant"].endswith(AGAINST_OWN)}
+    n_own = {_name(r): r["n"] for r in rows if _own(r)}
     n_of = {r["variant"]: r["n"] for r in rows}
     for r in rows:
         r["overridden"] = bool(r["n"]) and r["variant"] in n_own and n_own[r["variant"]] >= r["n"]
-        r["variant_n"] = n_of[_name(r)] if r["variant"].endswith(AGAINST_OWN) else None
+        r["variant_n"] = n_of[_name(r)] if _own(r) else None
     return rows
 
 
@@ -321,7 +331,7 @@ def _table(rows: list[dict], train_hint: str) -> list[str]:
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         label = f"`{r['variant']}`: {r['what']}" if r["variant"] != PAPERS else f"{r['variant']}"
-        if r["variant"].endswith(AGAINST_OWN):     # the variant's numbers are on the row above, its LSTM's here
+        if _own(r):     # the variant's numbers are on the row above, its LSTM's here
             label = f"`{_name(r)}`{AGAINST_OWN}: {r['what']} (its numbers: that LSTM's)"
         if not r["n"]:
             lines.append(f"| {label} | 0 | not yet computed (`{train_hint}`) "
@@ -359,7 +369,7 @@ def wanted(r: dict) -> str:
     """`` n = 3 wanted`` on a variant that moves or explains the gap on fewer than three folds, and on a row
     against a variant's own LSTM with fewer folds than the variant's row (it decides only with as many)."""
     folds = len(profiles.DIAGNOSIS_BASE.fold_ids)
-    behind = r["variant"].endswith(AGAINST_OWN) and r["n"] < (_num(r, "variant_n") or 0)
+    behind = _own(r) and r["n"] < (_num(r, "variant_n") or 0)
     return f"; n = {folds} wanted" if r["n"] < folds and (_moves(r) or _explains(r) or behind) else ""
 
 
@@ -422,10 +432,10 @@ def decisive(f: pd.DataFrame) -> str | None:
 def _others(f: pd.DataFrame, name: str, where: str) -> list[tuple[dict, str]]:
     """The other variants that explain the gap, each with where its numbers are from: beside a confirmed
     answer, those confirmed too, then those of the paper's cell alone (``on `fast`'s windows``)."""
-    rows = [r for r in f.to_dict("records") if _name(r) != name.removesuffix(AGAINST_OWN) and _explains(r)]
+    rows = [r for r in f.to_dict("records") if _name(r) != _base(name) and _explains(r)]
     # one row a variant and section: against its own LSTM where that row explains too
-    mine = {(r["section"], _name(r)) for r in rows if r["variant"].endswith(AGAINST_OWN)}
-    rows = [r for r in rows if r["variant"].endswith(AGAINST_OWN) or (r["section"], r["variant"]) not in mine]
+    mine = {(r["section"], _name(r)) for r in rows if _own(r)}
+    rows = [r for r in rows if _own(r) or (r["section"], r["variant"]) not in mine]
     confirmed = [r for r in rows if where == "confirmation" and r["section"] == where and r["n"] >= 3]
     done = {_name(r) for r in confirmed}
     return ([(r, "") for r in confirmed] +
@@ -436,14 +446,14 @@ def _others(f: pd.DataFrame, name: str, where: str) -> list[tuple[dict, str]]:
 def _tag(label: str) -> str:
     """A row's variant as the answer names it: `` `diag-longer` `` or, against its own LSTM,
     `` `diag-longer` paired with `diag-longer-reference` ``."""
-    name = label.removesuffix(AGAINST_OWN)
+    name = _base(label)
     return f"`{name}`" + (f" paired with its own LSTM, `{OWN_LSTM[name]}`" if label != name else "")
 
 
-def _not_so(f: pd.DataFrame, where: str) -> str:
+def _not_so(rows: dict[tuple[str, str], dict], where: str) -> str:
     """The clause on each variant that explains the gap against the section's LSTM but not against its own LSTM,
-    trained under the variant's schedule (:func:`_overridden`), in the paper's cell."""
-    rows = {(r["section"], r["variant"]): r for r in f.to_dict("records")}
+    trained under the variant's schedule (:func:`_overridden`), in ``where``'s section where it is overridden
+    there, else in the paper's cell; ``rows``: ``(section, label) -> row``."""
     out = []
     for name in OWN_LSTM:
         section = where if rows.get((where, name), {}).get("overridden") else "paper"
@@ -475,7 +485,7 @@ def answer(f: pd.DataFrame) -> str:
         first = (f"No variant screened so far ({len(tried)} of {len(VARIANTS)} at 6 s on the random split) "
                  f"explains TMMOE's longitudinal gap to the LSTM ({ref['diff']:+.3f} m [{ref['lo']:+.3f}, "
                  f"{ref['hi']:+.3f}], n = {ref['n']}): none holds 0 in its paired interval or closes half the gap"
-                 + _not_so(f, "paper") + ".")
+                 + _not_so(rows, "paper") + ".")
     else:
         r = rows[(where, name)]
         protocol = "on every window, the claims protocol" if where == "confirmation" else "on `fast`'s windows"
@@ -487,7 +497,7 @@ def answer(f: pd.DataFrame) -> str:
                  + ("" if r["n"] >= 3 else f" (so far on {r['n']} of 3 folds, so not yet decided)"))
         first += "".join(f"; so does {COSTS[_name(o)]}, {_tag(o['variant'])}: {o['diff']:+.3f} m [{o['lo']:+.3f}, "
                          f"{o['hi']:+.3f}] (n = {o['n']}{on}), closing {(_num(o, 'gap_closed') or 0) * 100:.0f} %"
-                         for o, on in _others(f, name, where)) + _not_so(f, where) + "."
+                         for o, on in _others(f, name, where)) + _not_so(rows, where) + "."
         if where == "paper" and confirmed.get("n"):
             first += (" On every window (the claims protocol) "
                       + ("so far" if confirmed["n"] < 3 else "it is not confirmed") + f": {confirmed['diff']:+.3f} m "
@@ -544,7 +554,7 @@ def drawn(f: pd.DataFrame, most: int = 2) -> tuple[str, ...]:
     rest = sorted((r for r in f.to_dict("records") if r["section"] == "paper" and _explains(r)
                    and r["variant"] != first), key=_rank, reverse=True)
     names = ([first] if first else []) + [r["variant"] for r in rest]
-    return tuple(dict.fromkeys(n.removesuffix(AGAINST_OWN) for n in names))[:most]
+    return tuple(dict.fromkeys(_base(n) for n in names))[:most]
 
 
 def loss_curves(screen: Screen, variants: tuple[str, ...] = ()) -> dict[str, dict]:
