@@ -364,15 +364,14 @@ STRETCH_OF = {"diag-longer": 3, "diag-longer-reference": 3}
 
 def confirmation(diag: Profile) -> Profile:
     """The confirmation of diagnosis ``diag`` on the claims protocol (issue 47): :data:`CLAIMS`'s every window,
-    batch, schedule and folds 0-2 at 6 s on the random split, TMMOE only (the LSTM only, for a reference of
-    :data:`REFERENCES_OF`), with ``diag``'s variant of the model, the loss or the schedule; its runs pair, window
-    by window, with the stored claims LSTM of the same fold.
+    batch, schedule and folds 0-2 at 6 s on the random split, ``diag``'s model (TMMOE; the LSTM, for a reference
+    of :data:`REFERENCES_OF`), with ``diag``'s variant of the model, the loss or the schedule; its runs pair,
+    window by window, with the stored claims LSTM of the same fold.
 
         make diagnosis-confirm CONFIRM=diag-fixed-sigma   # results/diag-fixed-sigma-claims/, stored
     """
     base = stretched(CLAIMS, STRETCH_OF[diag.name]) if diag.name in STRETCH_OF else CLAIMS
-    models = ("lstm",) if diag.name in REFERENCES_OF.values() else ("tmmoe",)
-    return dataclasses.replace(base, name=diag.name + CONFIRM_SUFFIX, models=models, cells=((6, "random"),),
+    return dataclasses.replace(base, name=diag.name + CONFIRM_SUFFIX, models=diag.models, cells=((6, "random"),),
                                tmmoe_kwargs=diag.tmmoe_kwargs, loss_kwargs=diag.loss_kwargs,
                                log_sigma_scale=diag.log_sigma_scale,
                                diagnosis=diag.diagnosis + "; on the claims protocol (every window)")
